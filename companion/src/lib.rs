@@ -1,0 +1,1 @@
+//! The companion computer: links, vehicle API, planner glue, coordination and the mission.

@@ -1,0 +1,121 @@
+//! Frame conversions, in exactly one place.
+//!
+//! Scenario files and everything in this workspace use local ENU (x east,
+//! y north, z up). MAVLink's local frames are NED (x north, y east, z down);
+//! its global frames are WGS-84 latitude/longitude. Nothing outside this
+//! module swaps axes or flips signs.
+
+use nalgebra::Vector3;
+
+/// ENU → NED for a position or velocity vector.
+pub fn enu_to_ned(v: Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(v.y, v.x, -v.z)
+}
+
+/// NED → ENU for a position or velocity vector.
+pub fn ned_to_enu(v: Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(v.y, v.x, -v.z)
+}
+
+/// ENU yaw (counter-clockwise from east, radians) → NED heading (clockwise from north).
+pub fn enu_yaw_to_ned(yaw_enu_rad: f64) -> f64 {
+    wrap_pi(std::f64::consts::FRAC_PI_2 - yaw_enu_rad)
+}
+
+/// NED heading (clockwise from north, radians) → ENU yaw.
+pub fn ned_yaw_to_enu(yaw_ned_rad: f64) -> f64 {
+    wrap_pi(std::f64::consts::FRAC_PI_2 - yaw_ned_rad)
+}
+
+/// An angle wrapped into (-π, π].
+pub fn wrap_pi(a: f64) -> f64 {
+    let two_pi = std::f64::consts::TAU;
+    let mut r = a % two_pi;
+    if r <= -std::f64::consts::PI {
+        r += two_pi;
+    } else if r > std::f64::consts::PI {
+        r -= two_pi;
+    }
+    r
+}
+
+/// Mean Earth radius used by the flat-earth approximation, metres.
+const EARTH_RADIUS_M: f64 = 6_378_137.0;
+
+/// The geodetic point that local ENU (0, 0, 0) stands on.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GeoOrigin {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    /// Altitude above mean sea level, metres.
+    pub alt_m: f64,
+}
+
+impl Default for GeoOrigin {
+    /// A quiet field near Zagreb, where the paper's lab is.
+    fn default() -> Self {
+        GeoOrigin { lat_deg: 45.8005, lon_deg: 15.9712, alt_m: 120.0 }
+    }
+}
+
+/// A WGS-84 position: degrees and metres above mean sea level.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Geodetic {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub alt_m: f64,
+}
+
+impl GeoOrigin {
+    /// Local ENU → geodetic (flat earth; exact enough over a yard).
+    pub fn enu_to_geodetic(&self, p: Vector3<f64>) -> Geodetic {
+        let lat0 = self.lat_deg.to_radians();
+        Geodetic {
+            lat_deg: self.lat_deg + (p.y / EARTH_RADIUS_M).to_degrees(),
+            lon_deg: self.lon_deg + (p.x / (EARTH_RADIUS_M * lat0.cos())).to_degrees(),
+            alt_m: self.alt_m + p.z,
+        }
+    }
+
+    /// Geodetic → local ENU, the inverse of [`GeoOrigin::enu_to_geodetic`].
+    pub fn geodetic_to_enu(&self, g: Geodetic) -> Vector3<f64> {
+        let lat0 = self.lat_deg.to_radians();
+        Vector3::new(
+            (g.lon_deg - self.lon_deg).to_radians() * EARTH_RADIUS_M * lat0.cos(),
+            (g.lat_deg - self.lat_deg).to_radians() * EARTH_RADIUS_M,
+            g.alt_m - self.alt_m,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ned_and_enu_are_inverse_and_swap_axes() {
+        let enu = Vector3::new(1.0, 2.0, 3.0);
+        let ned = enu_to_ned(enu);
+        assert_eq!(ned, Vector3::new(2.0, 1.0, -3.0));
+        assert_eq!(ned_to_enu(ned), enu);
+    }
+
+    #[test]
+    fn yaw_east_is_heading_ninety() {
+        assert!((enu_yaw_to_ned(0.0) - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert!((ned_yaw_to_enu(0.0) - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        for a in [-3.0, -1.0, 0.0, 0.5, 3.1] {
+            assert!((ned_yaw_to_enu(enu_yaw_to_ned(a)) - a).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn geodetic_round_trip_within_a_millimetre() {
+        let o = GeoOrigin::default();
+        let p = Vector3::new(25.0, 70.0, 4.5);
+        let g = o.enu_to_geodetic(p);
+        assert!(g.lat_deg > o.lat_deg && g.lon_deg > o.lon_deg);
+        assert!((o.geodetic_to_enu(g) - p).norm() < 1e-3);
+    }
+}
