@@ -1,0 +1,87 @@
+//! Path shortening that every planner can share: greedy shortcuts, then pulling
+//! each bend toward the midpoint of its neighbours while the motions stay valid.
+//! Both steps only ever shorten the path and are deterministic.
+
+use nalgebra::Vector3;
+
+use super::problem::{path_length, Validity};
+
+/// Drops every waypoint that a straight valid motion can skip (greedy, farthest first).
+pub fn shortcut(path: &[Vector3<f64>], validity: &dyn Validity) -> Vec<Vector3<f64>> {
+    if path.len() < 3 {
+        return path.to_vec();
+    }
+    let mut out = vec![path[0]];
+    let mut i = 0;
+    while i < path.len() - 1 {
+        let mut j = path.len() - 1;
+        while j > i + 1 && !validity.motion_valid(path[i], path[j]) {
+            j -= 1;
+        }
+        out.push(path[j]);
+        i = j;
+    }
+    out
+}
+
+/// Splits every segment longer than `max_len_m` into equal pieces.
+fn subdivide(path: &[Vector3<f64>], max_len_m: f64) -> Vec<Vector3<f64>> {
+    let mut out = vec![path[0]];
+    for w in path.windows(2) {
+        let n = ((w[1] - w[0]).norm() / max_len_m).ceil().max(1.0) as usize;
+        for k in 1..=n {
+            out.push(w[0] + (w[1] - w[0]) * (k as f64 / n as f64));
+        }
+    }
+    out
+}
+
+/// One sweep of midpoint pulls; returns how much shorter the path got.
+fn pull_sweep(path: &mut [Vector3<f64>], validity: &dyn Validity) -> f64 {
+    let mut gained = 0.0;
+    for i in 1..path.len().saturating_sub(1) {
+        let (a, p, b) = (path[i - 1], path[i], path[i + 1]);
+        let before = (p - a).norm() + (b - p).norm();
+        let target = (a + b) / 2.0;
+        let mut step = 1.0;
+        for _ in 0..6 {
+            let q = p + (target - p) * step;
+            let after = (q - a).norm() + (b - q).norm();
+            if after < before - 1e-12 && validity.motion_valid(a, q) && validity.motion_valid(q, b) {
+                path[i] = q;
+                gained += before - after;
+                break;
+            }
+            step *= 0.5;
+        }
+    }
+    gained
+}
+
+/// Shortens a valid path: shortcuts, then `rounds` of subdivision and midpoint pulls,
+/// then shortcuts again. The result is valid and never longer than the input.
+pub fn shorten(path: &[Vector3<f64>], validity: &dyn Validity, rounds: usize) -> Vec<Vector3<f64>> {
+    let mut best = shortcut(path, validity);
+    if best.len() < 3 {
+        return best;
+    }
+    let mut work = best.clone();
+    for _ in 0..rounds {
+        let len = path_length(&work);
+        let pieces = (work.len() * 2).min(32);
+        work = subdivide(&work, len / pieces as f64);
+        for _ in 0..24 {
+            if pull_sweep(&mut work, validity) < 1e-7 * len {
+                break;
+            }
+        }
+        work = shortcut(&work, validity);
+        if path_length(&work) < path_length(&best) {
+            best = work.clone();
+        }
+        if work.len() < 3 {
+            break;
+        }
+    }
+    best
+}
