@@ -11,9 +11,17 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
-enum Command {}
+enum Command {
+    /// Connect to the vehicle, identify as its onboard computer, record and route MAVLink.
+    Run(companion::cli::run::RunArgs),
+    /// Plan a path to a point with the world's planner and fly (or drive) it.
+    Fly(companion::cli::fly::FlyArgs),
+}
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    match cli.command {}
+    match cli.command {
+        Command::Run(args) => companion::cli::run::main(args),
+        Command::Fly(args) => companion::cli::fly::main(args),
+    }
 }

@@ -24,3 +24,5 @@ pub fn python() -> PathBuf {
     assert!(p.exists(), "{} is missing: scripts/test creates the venv", p.display());
     p
 }
+
+pub mod companion_support;

@@ -1,0 +1,239 @@
+//! `companion run`: connect to the vehicle (and any other links), identify as its
+//! onboard computer, record a tlog, route between links, and keep going until
+//! interrupted. [`Companion`] is the run loop's state (vehicle handle + links);
+//! coordination and the mission hook into it.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::{Context, bail};
+use clap::Args;
+use mavlink::dialects::ardupilotmega::MavMessage;
+use world::Scenario;
+use world::scenario::Override;
+
+use crate::link::{Hub, HubBuilder, LinkAddress, LinkId};
+use crate::primitives::{Executor, SafetyPolicy};
+use crate::vehicle::{CoreConfig, LinkState, Telemetry, Vehicle};
+
+/// The SITL's first vehicle port; vehicle i listens on BASE + 10 i.
+pub const SITL_BASE_PORT: u16 = 5760;
+
+/// Options shared by every subcommand that talks to a vehicle.
+#[derive(Debug, Clone, Args)]
+pub struct VehicleArgs {
+    /// The vehicle's name in the scenario (e.g. uav, ugv).
+    #[arg(long)]
+    pub vehicle: String,
+    /// Scenario file (default: the built-in valve_yard).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Override a scenario key, e.g. --set uav.max_speed=3 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<Override>,
+    /// The autopilot link (default: udpout:127.0.0.1:<5760 + 10 * vehicle index>, the SITL's port).
+    #[arg(long)]
+    pub connect: Option<LinkAddress>,
+    /// SITL base port used for the default --connect.
+    #[arg(long, default_value_t = SITL_BASE_PORT)]
+    pub base_port: u16,
+    /// More links (a GCS, a peer companion...), repeatable.
+    #[arg(long = "link", value_name = "ADDR")]
+    pub links: Vec<LinkAddress>,
+    /// Route MAVLink between all links (so a GCS can watch the vehicle through us).
+    #[arg(long)]
+    pub forward: bool,
+    /// Record every frame in and out to this .tlog file.
+    #[arg(long)]
+    pub tlog: Option<PathBuf>,
+    /// The vehicle's MAVLink system id (default: its scenario index + 1, as the SITL numbers them).
+    #[arg(long)]
+    pub sysid: Option<u8>,
+    /// Seconds to wait for the autopilot's heartbeat.
+    #[arg(long, default_value_t = 30.0)]
+    pub connect_timeout: f64,
+}
+
+/// `companion run` arguments.
+#[derive(Debug, Clone, Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub vehicle: VehicleArgs,
+    /// Stop after this many seconds (default: run until interrupted).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Log a telemetry summary this often (seconds; 0 = never).
+    #[arg(long, default_value_t = 5.0)]
+    pub status_every: f64,
+}
+
+/// A running companion: the scenario, the links and the vehicle.
+pub struct Companion {
+    pub scenario: Scenario,
+    pub vehicle_name: String,
+    pub hub: Hub,
+    /// The autopilot's link.
+    pub vehicle_link: LinkId,
+    /// The `--link` links, in order.
+    pub extra_links: Vec<LinkId>,
+    pub vehicle: Vehicle,
+    pub executor: Executor,
+}
+
+impl Companion {
+    /// Loads the scenario, opens the links and starts the vehicle driver (must run inside tokio).
+    pub fn start(args: &VehicleArgs) -> anyhow::Result<Companion> {
+        let scenario = Scenario::load_or_builtin(args.scenario.as_deref(), &args.overrides).context("loading the scenario")?;
+        let Some(index) = scenario.vehicle_index(&args.vehicle) else {
+            let names: Vec<&str> = scenario.vehicles.iter().map(|v| v.name.as_str()).collect();
+            bail!("no vehicle {:?} in scenario {:?} (it has: {})", args.vehicle, scenario.name, names.join(", "));
+        };
+        let kind = scenario.vehicles[index].kind;
+        let port = args.base_port as usize + 10 * index;
+        let Ok(port) = u16::try_from(port) else { bail!("port {port} for vehicle {index} is out of range") };
+        let connect = args.connect.clone().unwrap_or(LinkAddress::UdpOut { host: "127.0.0.1".into(), port });
+        let mut hub = HubBuilder::new();
+        let vehicle_link = hub.link(connect.clone());
+        let extra_links = args.links.iter().map(|a| hub.link(a.clone())).collect();
+        hub.forward(args.forward).tlog(args.tlog.clone());
+        let hub = hub.start::<MavMessage>().context("starting the links")?;
+        let sysid = args.sysid.unwrap_or(index as u8 + 1);
+        let config = CoreConfig {
+            system_id: Some(sysid),
+            // Our SITL's UGV is holonomic (an extension of ArduPilot Rover).
+            holonomic_ugv: kind == world::VehicleKind::Ugv,
+            ..CoreConfig::default()
+        };
+        let vehicle = Vehicle::spawn(&hub, vehicle_link, config);
+        tracing::info!(vehicle = %args.vehicle, sysid, %connect, "companion started");
+        let executor = Executor::new(vehicle.clone(), SafetyPolicy::default());
+        Ok(Companion { scenario, vehicle_name: args.vehicle.clone(), hub, vehicle_link, extra_links, vehicle, executor })
+    }
+
+    /// Waits for the autopilot, with a clear error when it does not answer.
+    pub async fn wait_connected(&self, timeout_s: f64) -> anyhow::Result<()> {
+        let addr = &self.hub.addresses()[self.vehicle_link];
+        self.vehicle
+            .wait_connected(Duration::from_secs_f64(timeout_s))
+            .await
+            .with_context(|| format!("no autopilot on {addr} (is the SITL or the vehicle running?)"))?;
+        Ok(())
+    }
+
+    /// Runs until `shutdown` resolves, logging link changes and, every
+    /// `status_every_s`, a telemetry summary.
+    pub async fn run_until(&self, shutdown: impl std::future::Future<Output = ()>, status_every_s: f64) -> anyhow::Result<()> {
+        let mut tel = self.vehicle.telemetry();
+        let mut texts = self.vehicle.status_texts();
+        let mut last_link = tel.borrow().link;
+        let period = Duration::from_secs_f64(if status_every_s > 0.0 { status_every_s } else { 3600.0 });
+        let mut tick = tokio::time::interval(period);
+        tokio::pin!(shutdown);
+        loop {
+            tokio::select! {
+                _ = &mut shutdown => return Ok(()),
+                changed = tel.changed() => {
+                    if changed.is_err() { bail!("the vehicle driver stopped"); }
+                    let link = tel.borrow().link;
+                    if link != last_link {
+                        match link {
+                            LinkState::Up => tracing::info!("autopilot link up"),
+                            LinkState::Lost => tracing::warn!("autopilot link LOST"),
+                            LinkState::Connecting => {}
+                        }
+                        last_link = link;
+                    }
+                }
+                text = texts.recv() => {
+                    if let Ok(t) = text { tracing::info!(severity = ?t.severity, "vehicle: {}", t.text); }
+                }
+                _ = tick.tick(), if status_every_s > 0.0 => {
+                    let t = self.vehicle.snapshot();
+                    tracing::info!("{}", summary(&t));
+                    for (i, a) in self.hub.addresses().iter().enumerate() {
+                        if let Some(s) = self.hub.stats(i) {
+                            tracing::debug!(link = i, %a, ?s, "link counters");
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// One line about the vehicle's state.
+pub fn summary(t: &Telemetry) -> String {
+    let pos = t.position_m().map(|p| format!("({:.2}, {:.2}, {:.2})", p.x, p.y, p.z)).unwrap_or_else(|| "unknown".into());
+    format!(
+        "link {:?}, mode {}, {}, {:?}, position {pos} m, energy {}, valve {}",
+        t.link,
+        t.mode.unwrap_or("?"),
+        if t.armed { "armed" } else { "disarmed" },
+        t.landed,
+        t.energy.map(|e| format!("{e:.1}")).unwrap_or_else(|| "?".into()),
+        t.valve_deg.map(|v| format!("{v:.1} deg")).unwrap_or_else(|| "?".into()),
+    )
+}
+
+/// Resolves on Ctrl-C or SIGTERM.
+pub async fn interrupted() {
+    #[cfg(unix)]
+    {
+        let mut term = match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(s) => s,
+            Err(_) => {
+                let _ = tokio::signal::ctrl_c().await;
+                return;
+            }
+        };
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {}
+            _ = term.recv() => {}
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}
+
+async fn run_async(args: RunArgs) -> anyhow::Result<()> {
+    let companion = Companion::start(&args.vehicle)?;
+    companion.wait_connected(args.vehicle.connect_timeout).await?;
+    tracing::info!("{}", summary(&companion.vehicle.snapshot()));
+    let stop = async {
+        match args.duration {
+            Some(s) => {
+                tokio::select! {
+                    _ = tokio::time::sleep(Duration::from_secs_f64(s)) => {}
+                    _ = interrupted() => {}
+                }
+            }
+            None => interrupted().await,
+        }
+    };
+    companion.run_until(stop, args.status_every).await?;
+    // Let the hub flush the tlog.
+    tokio::time::sleep(Duration::from_millis(50)).await;
+    Ok(())
+}
+
+/// Entry point of `companion run`.
+pub fn main(args: RunArgs) -> ExitCode {
+    super::init_tracing();
+    let rt = match tokio::runtime::Runtime::new() {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("error: cannot start the async runtime: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    match rt.block_on(run_async(args)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,148 @@
+//! The UAV and the UGV's deck: landing on it (also after it moved), perching
+//! (gripping the UGV), taking off from it, and setting the UGV down again.
+
+use nalgebra::Vector3;
+
+use super::flight::{climb, first_position, wait_landed};
+use super::{Ctx, DeckSource, PrimitiveError, limits};
+use crate::vehicle::{LandedState, Telemetry, VehicleError};
+
+/// Height above the deck at which the UAV lines up before descending.
+const LINE_UP_ABOVE_M: f64 = 1.5;
+/// Horizontal error allowed before descending onto the deck.
+const LINE_UP_TOLERANCE_M: f64 = 0.2;
+/// The line-up must hold this long (vehicle time), so a moving deck is followed first.
+const LINE_UP_HOLD_S: f64 = 1.0;
+
+fn now_s(t: &Telemetry) -> f64 {
+    t.vehicle_time_s().unwrap_or(0.0)
+}
+
+fn horizontal(v: Vector3<f64>) -> f64 {
+    (v.x * v.x + v.y * v.y).sqrt()
+}
+
+/// Keeps the vehicle armed while it sits on the deck (ArduPilot's DISARM_DELAY = 0).
+async fn keep_armed_on_ground(ctx: &Ctx) {
+    let Some((name, value)) = ctx.vehicle.stack().and_then(|s| s.keep_armed_param()) else { return };
+    match ctx.vehicle.set_param(name, value).await {
+        Ok(v) if v == value => tracing::info!(param = name, value, "auto-disarm on the ground disabled"),
+        Ok(v) => tracing::warn!(param = name, echoed = v, "vehicle kept another value; it may disarm on the deck (we re-arm)"),
+        Err(e) => tracing::warn!(param = name, error = %e, "could not set; the vehicle may disarm on the deck (we re-arm)"),
+    }
+}
+
+/// Tracks the deck from above, then lands on it.
+pub(super) async fn land_on_deck(ctx: &Ctx, mut deck: DeckSource, ugv_radius_m: f64) -> Result<(), PrimitiveError> {
+    let t = first_position(ctx).await?;
+    keep_armed_on_ground(ctx).await;
+    ctx.vehicle.action().set_offboard_mode().await?;
+    let setpoints = ctx.vehicle.setpoints();
+    let mut rx = ctx.vehicle.telemetry();
+    let start_dist = deck.borrow().map(|d| (d - t.position_m().unwrap_or(d)).norm()).unwrap_or(1.0).max(0.5);
+    let mut lined_up_since: Option<f64> = None;
+    let mut best = f64::INFINITY;
+    let mut best_at = now_s(&t);
+    // Phase 1: follow the deck from above until lined up and steady.
+    loop {
+        let t = rx.borrow_and_update().clone();
+        let here = t.position_m().ok_or_else(|| PrimitiveError::Precondition("no position".into()))?;
+        let Some(top) = *deck.borrow_and_update() else {
+            return Err(PrimitiveError::Precondition("the deck's position is unknown".into()));
+        };
+        let above = top + Vector3::new(0.0, 0.0, LINE_UP_ABOVE_M);
+        setpoints.position(above).await?;
+        let err = above - here;
+        ctx.report(60.0 * (1.0 - err.norm() / start_dist), "lining up above the deck");
+        if horizontal(err) <= LINE_UP_TOLERANCE_M && err.z.abs() <= 0.4 {
+            let since = *lined_up_since.get_or_insert(now_s(&t));
+            if now_s(&t) - since >= LINE_UP_HOLD_S {
+                break;
+            }
+        } else {
+            lined_up_since = None;
+        }
+        if err.norm() < best - 0.05 {
+            best = err.norm();
+            best_at = now_s(&t);
+        } else if now_s(&t) - best_at > limits::STALL_S {
+            return Err(PrimitiveError::Stalled { phase: "lining up above the deck", after_s: limits::STALL_S });
+        }
+        tokio::select! {
+            r = rx.changed() => r.map_err(|_| VehicleError::Closed)?,
+            r = deck.changed() => r.map_err(|_| PrimitiveError::Failed("the deck position source ended".into()))?,
+        }
+        if rx.borrow().link == crate::vehicle::LinkState::Lost {
+            return Err(VehicleError::LinkLost.into());
+        }
+    }
+    // Phase 2: land; the autopilot reports ON_GROUND when it touches the deck.
+    let from_z = ctx.vehicle.snapshot().position_m().map(|p| p.z).unwrap_or(LINE_UP_ABOVE_M);
+    ctx.vehicle.action().land().await?;
+    let t = wait_landed(ctx, from_z, "descending onto the deck").await?;
+    let here = t.position_m().unwrap_or_default();
+    let top = deck.borrow().unwrap_or(here);
+    let off = horizontal(here - top);
+    if off > ugv_radius_m || here.z < top.z - 0.2 {
+        return Err(PrimitiveError::Failed(format!(
+            "landed {off:.2} m from the deck's centre at height {:.2} m (deck top {:.2} m): not on the deck",
+            here.z, top.z
+        )));
+    }
+    Ok(())
+}
+
+/// Grips the UGV while landed on its deck.
+pub(super) async fn perch(ctx: &Ctx, settle_s: f64) -> Result<(), PrimitiveError> {
+    let t = first_position(ctx).await?;
+    if t.landed != LandedState::OnGround {
+        return Err(PrimitiveError::Precondition("perching needs the UAV landed on the deck".into()));
+    }
+    ctx.report(10.0, "gripping the UGV");
+    ctx.vehicle.gripper().grab().await?;
+    settle(ctx, settle_s, 50.0, "closing the grip on the UGV").await
+}
+
+/// Waits `settle_s` of vehicle time (a manipulation completing), reporting from `from_pct` to 100.
+pub(super) async fn settle(ctx: &Ctx, settle_s: f64, from_pct: f64, phase: &'static str) -> Result<(), PrimitiveError> {
+    let mut rx = ctx.vehicle.telemetry();
+    let start = now_s(&rx.borrow());
+    loop {
+        let done = now_s(&rx.borrow_and_update()) - start;
+        ctx.report(from_pct + (100.0 - from_pct) * done / settle_s.max(1e-6), phase);
+        if done >= settle_s {
+            return Ok(());
+        }
+        super::next_telemetry(&mut rx).await?;
+    }
+}
+
+/// Takes off from the deck (re-arming first if the vehicle disarmed there).
+pub(super) async fn take_off_from_deck(ctx: &Ctx, altitude_m: f64) -> Result<(), PrimitiveError> {
+    let t = first_position(ctx).await?;
+    let from_z = t.position_m().map(|p| p.z).unwrap_or(0.0);
+    let action = ctx.vehicle.action();
+    ctx.report(0.0, "switching to the offboard mode");
+    action.set_offboard_mode().await?;
+    if !ctx.vehicle.snapshot().armed {
+        ctx.report(0.0, "re-arming on the deck");
+        action.arm().await?;
+    }
+    ctx.report(0.0, "taking off from the deck");
+    action.takeoff(altitude_m).await?;
+    climb(ctx, from_z, altitude_m).await
+}
+
+/// Descends until the carried UGV stands on the ground, then lets go of it.
+pub(super) async fn set_down_and_release(ctx: &Ctx, settle_s: f64) -> Result<(), PrimitiveError> {
+    let t = first_position(ctx).await?;
+    let from_z = t.position_m().map(|p| p.z).unwrap_or(1.0);
+    if t.landed != LandedState::OnGround {
+        ctx.vehicle.action().land().await?;
+        wait_landed(ctx, from_z, "setting the UGV down").await?;
+    }
+    keep_armed_on_ground(ctx).await;
+    ctx.report(90.0, "releasing the UGV");
+    ctx.vehicle.gripper().release().await?;
+    settle(ctx, settle_s, 92.0, "opening the grip").await
+}

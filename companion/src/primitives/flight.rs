@@ -1,0 +1,181 @@
+//! Take-off, landing, path following (flying and driving) and idling.
+
+use nalgebra::Vector3;
+
+use super::follow::PathTracker;
+use super::{Ctx, PrimitiveError, limits, next_telemetry};
+use crate::vehicle::{LandedState, Telemetry, VehicleClass};
+
+/// How far ahead of the vehicle the path target sits.
+const CARROT_AHEAD_M: f64 = 1.5;
+/// Within this of the path's end the vehicle has arrived (3D for flying).
+const ARRIVED_FLYING_M: f64 = 0.35;
+/// Ground vehicles: ArduPilot Rover's own WP_RADIUS is much larger; ours is a holonomic SITL.
+const ARRIVED_DRIVING_M: f64 = 0.4;
+/// Altitude reached when within this of the target.
+const ALTITUDE_TOLERANCE_M: f64 = 0.3;
+/// A new carrot is sent only when it moved at least this much.
+const CARROT_RESEND_M: f64 = 0.05;
+
+fn position(t: &Telemetry) -> Result<Vector3<f64>, PrimitiveError> {
+    t.position_m().ok_or_else(|| PrimitiveError::Precondition("no local position from the vehicle yet".into()))
+}
+
+/// Vehicle seconds since the autopilot booted; primitives measure durations with it.
+fn now_s(t: &Telemetry) -> f64 {
+    t.vehicle_time_s().unwrap_or(0.0)
+}
+
+/// Waits for a local position (telemetry streams may still be starting).
+pub(super) async fn first_position(ctx: &Ctx) -> Result<Telemetry, PrimitiveError> {
+    Ok(ctx
+        .vehicle
+        .wait_for("a local position", std::time::Duration::from_secs(30), |t| t.local.is_some())
+        .await?)
+}
+
+/// Arm and climb to `altitude_m`.
+pub(super) async fn take_off(ctx: &Ctx, altitude_m: f64) -> Result<(), PrimitiveError> {
+    let t = first_position(ctx).await?;
+    let action = ctx.vehicle.action();
+    ctx.report(0.0, "switching to the offboard mode");
+    action.set_offboard_mode().await?;
+    ctx.report(0.0, "arming");
+    action.arm().await?;
+    ctx.report(0.0, "taking off");
+    action.takeoff(altitude_m).await?;
+    climb(ctx, position(&t)?.z, altitude_m).await
+}
+
+/// Waits until the vehicle is within tolerance of `altitude_m`, reporting progress.
+pub(super) async fn climb(ctx: &Ctx, from_z_m: f64, altitude_m: f64) -> Result<(), PrimitiveError> {
+    let mut rx = ctx.vehicle.telemetry();
+    let mut best_z = f64::NEG_INFINITY;
+    let mut best_at_s = now_s(&rx.borrow());
+    loop {
+        let t = rx.borrow_and_update().clone();
+        let z = position(&t)?.z;
+        let span = (altitude_m - from_z_m).max(0.1);
+        ctx.report(100.0 * (z - from_z_m) / span, "climbing");
+        if (z - altitude_m).abs() <= ALTITUDE_TOLERANCE_M {
+            return Ok(());
+        }
+        if z > best_z + 0.05 {
+            best_z = z;
+            best_at_s = now_s(&t);
+        } else if now_s(&t) - best_at_s > limits::STALL_S {
+            return Err(PrimitiveError::Stalled { phase: "climbing", after_s: limits::STALL_S });
+        }
+        next_telemetry(&mut rx).await?;
+    }
+}
+
+/// Drives a path: the offboard mode, armed, then the same follower as flying, planar.
+pub(super) async fn drive(ctx: &Ctx, path: Vec<Vector3<f64>>) -> Result<(), PrimitiveError> {
+    first_position(ctx).await?;
+    let action = ctx.vehicle.action();
+    action.set_offboard_mode().await?;
+    action.arm().await?;
+    follow(ctx, path, true, "driving").await
+}
+
+/// Follows `path` with position targets a little ahead of the vehicle.
+pub(super) async fn follow(ctx: &Ctx, path: Vec<Vector3<f64>>, planar: bool, phase: &'static str) -> Result<(), PrimitiveError> {
+    let t = first_position(ctx).await?;
+    if !planar {
+        let in_air = matches!(t.landed, LandedState::InAir) || position(&t)?.z > 0.3;
+        if !in_air {
+            return Err(PrimitiveError::Precondition("the vehicle must be flying before it follows a path".into()));
+        }
+    }
+    if !planar && ctx.vehicle.stack().is_some_and(|s| s.class() == VehicleClass::GroundRover) {
+        return Err(PrimitiveError::Precondition("a ground vehicle cannot fly a path".into()));
+    }
+    let mut tracker =
+        PathTracker::new(path, planar).ok_or_else(|| PrimitiveError::Precondition("the path is empty".into()))?;
+    ctx.vehicle.action().set_offboard_mode().await?;
+    let arrived_m = if planar { ARRIVED_DRIVING_M } else { ARRIVED_FLYING_M };
+    let setpoints = ctx.vehicle.setpoints();
+    let mut rx = ctx.vehicle.telemetry();
+    let mut sent: Option<Vector3<f64>> = None;
+    let mut best_m = -1.0;
+    let mut best_at_s = now_s(&t);
+    loop {
+        let t = rx.borrow_and_update().clone();
+        let here = position(&t)?;
+        tracker.update(here);
+        ctx.report(tracker.percent(), phase);
+        let near_end = tracker.length_m() - tracker.progress_m() < 0.5;
+        let to_end_m = if planar { tracker.distance_to_end(here) } else { (tracker.end() - here).norm() };
+        if near_end && to_end_m <= arrived_m {
+            return Ok(());
+        }
+        let mut carrot = tracker.carrot(CARROT_AHEAD_M);
+        if planar {
+            carrot.z = 0.0;
+        }
+        if sent.is_none_or(|s| (s - carrot).norm() >= CARROT_RESEND_M) {
+            setpoints.position(carrot).await?;
+            sent = Some(carrot);
+        }
+        // Stalled: neither progress along the path nor getting closer to its end.
+        let score = tracker.progress_m() - to_end_m;
+        if score > best_m + 0.1 {
+            best_m = score;
+            best_at_s = now_s(&t);
+        } else if now_s(&t) - best_at_s > limits::STALL_S {
+            return Err(PrimitiveError::Stalled { phase, after_s: limits::STALL_S });
+        }
+        next_telemetry(&mut rx).await?;
+    }
+}
+
+/// Lands and waits until the vehicle reports it is on the ground.
+pub(super) async fn land(ctx: &Ctx) -> Result<(), PrimitiveError> {
+    let t = first_position(ctx).await?;
+    let from_z = position(&t)?.z;
+    ctx.vehicle.action().land().await?;
+    wait_landed(ctx, from_z, "landing").await
+}
+
+/// Waits for landed state ON_GROUND (progress from the height lost).
+pub(super) async fn wait_landed(ctx: &Ctx, from_z_m: f64, phase: &'static str) -> Result<Telemetry, PrimitiveError> {
+    let mut rx = ctx.vehicle.telemetry();
+    let mut lowest = f64::INFINITY;
+    let mut lowest_at_s = now_s(&rx.borrow());
+    loop {
+        let t = rx.borrow_and_update().clone();
+        let z = position(&t)?.z;
+        ctx.report(100.0 * (from_z_m - z) / from_z_m.max(0.1), phase);
+        if t.landed == LandedState::OnGround {
+            return Ok(t);
+        }
+        if z < lowest - 0.05 {
+            lowest = z;
+            lowest_at_s = now_s(&t);
+        } else if now_s(&t) - lowest_at_s > limits::STALL_S {
+            return Err(PrimitiveError::Stalled { phase, after_s: limits::STALL_S });
+        }
+        next_telemetry(&mut rx).await?;
+    }
+}
+
+/// Waits `duration_s` of vehicle time.
+pub(super) async fn idle(ctx: &Ctx, duration_s: f64) -> Result<(), PrimitiveError> {
+    let mut rx = ctx.vehicle.telemetry();
+    let start = loop {
+        if let Some(s) = rx.borrow_and_update().vehicle_time_s() {
+            break s;
+        }
+        next_telemetry(&mut rx).await?;
+    };
+    loop {
+        let now = now_s(&rx.borrow_and_update());
+        let done = now - start;
+        ctx.report(100.0 * done / duration_s.max(1e-6), "idling");
+        if done >= duration_s {
+            return Ok(());
+        }
+        next_telemetry(&mut rx).await?;
+    }
+}

@@ -1,0 +1,299 @@
+//! Telemetry: the vehicle's state as the autopilot reports it, in ENU.
+//!
+//! [`Telemetry`] is one snapshot, published on a `watch` channel after every
+//! message that changed it; status texts go out on a `broadcast` channel.
+//! Positions and velocities are converted from NED only through `world::frame`.
+
+use mavlink::dialects::ardupilotmega::{
+    MavAutopilot, MavLandedState, MavMessage, MavModeFlag, MavSeverity, MavType,
+};
+use nalgebra::Vector3;
+use world::frame;
+
+/// Whether the autopilot is talking to us.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LinkState {
+    /// No autopilot heartbeat yet.
+    #[default]
+    Connecting,
+    Up,
+    /// No heartbeat for longer than the link timeout.
+    Lost,
+}
+
+/// The autopilot, as found from its heartbeat.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AutopilotInfo {
+    pub system_id: u8,
+    pub component_id: u8,
+    pub autopilot: MavAutopilot,
+    pub vehicle_type: MavType,
+}
+
+/// EXTENDED_SYS_STATE landed state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LandedState {
+    #[default]
+    Unknown,
+    OnGround,
+    InAir,
+    TakingOff,
+    Landing,
+}
+
+impl From<MavLandedState> for LandedState {
+    fn from(s: MavLandedState) -> Self {
+        match s {
+            MavLandedState::MAV_LANDED_STATE_ON_GROUND => LandedState::OnGround,
+            MavLandedState::MAV_LANDED_STATE_IN_AIR => LandedState::InAir,
+            MavLandedState::MAV_LANDED_STATE_TAKEOFF => LandedState::TakingOff,
+            MavLandedState::MAV_LANDED_STATE_LANDING => LandedState::Landing,
+            _ => LandedState::Unknown,
+        }
+    }
+}
+
+/// Local position and velocity, ENU metres from the EKF origin.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalPosition {
+    pub position_m: Vector3<f64>,
+    pub velocity_m_s: Vector3<f64>,
+    /// The autopilot's time of this sample.
+    pub time_boot_ms: u32,
+}
+
+/// Global position.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GlobalPosition {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub alt_amsl_m: f64,
+    pub relative_alt_m: f64,
+    pub time_boot_ms: u32,
+}
+
+/// Attitude; yaw in ENU (counter-clockwise from east).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Attitude {
+    pub roll_rad: f64,
+    pub pitch_rad: f64,
+    pub yaw_enu_rad: f64,
+    pub time_boot_ms: u32,
+}
+
+/// Battery figures.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Battery {
+    pub voltage_v: Option<f64>,
+    pub remaining_pct: Option<f64>,
+    /// BATTERY_STATUS.energy_consumed, hectojoules.
+    pub energy_consumed_hj: Option<i32>,
+}
+
+/// A STATUSTEXT, reassembled if it came in chunks.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StatusText {
+    pub severity: MavSeverity,
+    pub text: String,
+}
+
+/// One snapshot of everything the vehicle reported.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Telemetry {
+    pub link: LinkState,
+    pub autopilot: Option<AutopilotInfo>,
+    pub armed: bool,
+    pub custom_mode: Option<u32>,
+    /// The mode's name from the flight-stack adapter.
+    pub mode: Option<&'static str>,
+    pub local: Option<LocalPosition>,
+    pub global: Option<GlobalPosition>,
+    pub attitude: Option<Attitude>,
+    pub landed: LandedState,
+    pub battery: Battery,
+    /// NAMED_VALUE_FLOAT "energy": scenario energy units drawn so far.
+    pub energy: Option<f64>,
+    /// NAMED_VALUE_FLOAT "valve_deg": the valve's angle.
+    pub valve_deg: Option<f64>,
+    /// The newest time_boot_ms from any message: the vehicle's clock.
+    pub time_boot_ms: Option<u32>,
+    /// Messages from the autopilot so far.
+    pub messages: u64,
+}
+
+impl Telemetry {
+    /// ENU position, if known.
+    pub fn position_m(&self) -> Option<Vector3<f64>> {
+        self.local.map(|l| l.position_m)
+    }
+    /// Vehicle time in seconds, if known.
+    pub fn vehicle_time_s(&self) -> Option<f64> {
+        self.time_boot_ms.map(|t| t as f64 / 1000.0)
+    }
+
+    fn saw_time(&mut self, t: u32) {
+        // Take the newest; a reboot (time going back a lot) resets it.
+        match self.time_boot_ms {
+            Some(old) if t < old && old - t < 10_000 => {}
+            _ => self.time_boot_ms = Some(t),
+        }
+    }
+
+    /// Folds one autopilot message in; true if the snapshot changed.
+    pub(crate) fn apply(&mut self, msg: &MavMessage, mode_name: impl Fn(u32) -> Option<&'static str>) -> bool {
+        self.messages += 1;
+        match msg {
+            MavMessage::HEARTBEAT(h) => {
+                self.armed = h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+                self.custom_mode = Some(h.custom_mode);
+                self.mode = mode_name(h.custom_mode);
+            }
+            MavMessage::LOCAL_POSITION_NED(p) => {
+                self.saw_time(p.time_boot_ms);
+                self.local = Some(LocalPosition {
+                    position_m: frame::ned_to_enu(Vector3::new(p.x as f64, p.y as f64, p.z as f64)),
+                    velocity_m_s: frame::ned_to_enu(Vector3::new(p.vx as f64, p.vy as f64, p.vz as f64)),
+                    time_boot_ms: p.time_boot_ms,
+                });
+            }
+            MavMessage::GLOBAL_POSITION_INT(g) => {
+                self.saw_time(g.time_boot_ms);
+                self.global = Some(GlobalPosition {
+                    lat_deg: g.lat as f64 * 1e-7,
+                    lon_deg: g.lon as f64 * 1e-7,
+                    alt_amsl_m: g.alt as f64 / 1000.0,
+                    relative_alt_m: g.relative_alt as f64 / 1000.0,
+                    time_boot_ms: g.time_boot_ms,
+                });
+            }
+            MavMessage::ATTITUDE(a) => {
+                self.saw_time(a.time_boot_ms);
+                self.attitude = Some(Attitude {
+                    roll_rad: a.roll as f64,
+                    pitch_rad: a.pitch as f64,
+                    yaw_enu_rad: frame::ned_yaw_to_enu(a.yaw as f64),
+                    time_boot_ms: a.time_boot_ms,
+                });
+            }
+            MavMessage::EXTENDED_SYS_STATE(s) => self.landed = s.landed_state.into(),
+            MavMessage::SYS_STATUS(s) => {
+                if s.voltage_battery != u16::MAX {
+                    self.battery.voltage_v = Some(s.voltage_battery as f64 / 1000.0);
+                }
+                if s.battery_remaining >= 0 {
+                    self.battery.remaining_pct = Some(s.battery_remaining as f64);
+                }
+            }
+            MavMessage::BATTERY_STATUS(b) => {
+                if b.energy_consumed >= 0 {
+                    self.battery.energy_consumed_hj = Some(b.energy_consumed);
+                }
+                if b.battery_remaining >= 0 {
+                    self.battery.remaining_pct = Some(b.battery_remaining as f64);
+                }
+            }
+            MavMessage::NAMED_VALUE_FLOAT(n) => {
+                self.saw_time(n.time_boot_ms);
+                match n.name.to_str().unwrap_or("").trim_end_matches('\0') {
+                    "energy" => self.energy = Some(n.value as f64),
+                    "valve_deg" => self.valve_deg = Some(n.value as f64),
+                    _ => return false,
+                }
+            }
+            MavMessage::SYSTEM_TIME(t) => self.saw_time(t.time_boot_ms),
+            _ => return false,
+        }
+        true
+    }
+}
+
+/// Reassembles STATUSTEXT chunks (MAVLink 2 `id` / `chunk_seq`).
+#[derive(Debug, Default)]
+pub(crate) struct StatusTextAssembler {
+    partial: Option<(u16, MavSeverity, String)>,
+}
+
+impl StatusTextAssembler {
+    /// Feeds one STATUSTEXT; returns a whole text when one is complete.
+    pub(crate) fn push(&mut self, severity: MavSeverity, raw: &[u8], id: u16) -> Option<StatusText> {
+        let end = raw.iter().position(|b| *b == 0).unwrap_or(raw.len());
+        let piece = String::from_utf8_lossy(&raw[..end]).into_owned();
+        let last_chunk = end < raw.len();
+        if id == 0 {
+            return Some(StatusText { severity, text: piece });
+        }
+        let text = match self.partial.take() {
+            Some((pid, _, mut acc)) if pid == id => {
+                acc.push_str(&piece);
+                acc
+            }
+            _ => piece,
+        };
+        if last_chunk {
+            Some(StatusText { severity, text })
+        } else {
+            self.partial = Some((id, severity, text));
+            None
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::ardupilotmega as apm;
+
+    #[test]
+    fn local_position_is_converted_to_enu() {
+        let mut t = Telemetry::default();
+        let msg = MavMessage::LOCAL_POSITION_NED(apm::LOCAL_POSITION_NED_DATA {
+            time_boot_ms: 1234,
+            x: 10.0,
+            y: 5.0,
+            z: -3.0,
+            vx: 1.0,
+            vy: 0.0,
+            vz: -0.5,
+        });
+        assert!(t.apply(&msg, |_| None));
+        let l = t.local.unwrap();
+        assert_eq!(l.position_m, Vector3::new(5.0, 10.0, 3.0));
+        assert_eq!(l.velocity_m_s, Vector3::new(0.0, 1.0, 0.5));
+        assert_eq!(t.time_boot_ms, Some(1234));
+    }
+
+    #[test]
+    fn named_values_and_heartbeat_fill_their_fields() {
+        let mut t = Telemetry::default();
+        let nv = |name: &str, value: f32| {
+            MavMessage::NAMED_VALUE_FLOAT(apm::NAMED_VALUE_FLOAT_DATA { time_boot_ms: 5, value, name: name.into() })
+        };
+        t.apply(&nv("valve_deg", 45.0), |_| None);
+        t.apply(&nv("energy", 12.5), |_| None);
+        assert!(!t.apply(&nv("other", 1.0), |_| None));
+        assert_eq!((t.valve_deg, t.energy), (Some(45.0), Some(12.5)));
+        let hb = MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+            custom_mode: 4,
+            base_mode: MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED | MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+            ..Default::default()
+        });
+        t.apply(&hb, |n| (n == 4).then_some("GUIDED"));
+        assert!(t.armed);
+        assert_eq!(t.mode, Some("GUIDED"));
+    }
+
+    #[test]
+    fn chunked_status_texts_are_joined() {
+        let mut a = StatusTextAssembler::default();
+        let sev = MavSeverity::MAV_SEVERITY_WARNING;
+        let first = [b'a'; 50];
+        let mut second = [0u8; 50];
+        second[..3].copy_from_slice(b"end");
+        assert_eq!(a.push(sev, &first, 7), None);
+        let whole = a.push(sev, &second, 7).unwrap();
+        assert_eq!(whole.text.len(), 53);
+        let mut short = [0u8; 50];
+        short[..4].copy_from_slice(b"PreA");
+        assert_eq!(a.push(sev, &short, 0).unwrap().text, "PreA");
+    }
+}

@@ -1,4 +1,0 @@
-fn main() {
-    eprintln!("sitl: not built yet");
-    std::process::exit(1);
-}
