@@ -1,0 +1,271 @@
+//! Building the telemetry messages from the world, in MAVLink's frames and
+//! units (NED, degE7, mm, cm/s, cdeg). Every ENU→NED step goes through
+//! `world::frame`.
+
+use mavlink::dialects::ardupilotmega::*;
+use nalgebra::Vector3;
+use world::frame;
+use world::VehicleKind;
+
+use super::modes;
+use super::Autopilot;
+use crate::physics::{Kinematics, World};
+
+/// Simulated wall clock: SYSTEM_TIME reports this epoch plus simulated time,
+/// so runs are reproducible (2026-01-01T00:00:00Z).
+pub const SIM_EPOCH_UNIX_US: u64 = 1_767_225_600_000_000;
+
+pub fn time_boot_ms(now_us: u64) -> u32 {
+    (now_us / 1000) as u32
+}
+
+/// FLU body attitude (ENU world) → FRD body attitude (NED world):
+/// roll keeps its sign, pitch flips, yaw becomes a heading.
+fn ned_attitude(k: &Kinematics) -> (f64, f64, f64, Vector3<f64>) {
+    let rates = Vector3::new(k.body_rate_rad_s.x, -k.body_rate_rad_s.y, -k.body_rate_rad_s.z);
+    (k.roll_rad, -k.pitch_rad, frame::enu_yaw_to_ned(k.yaw_rad), rates)
+}
+
+fn heading_cdeg(yaw_enu_rad: f64) -> u16 {
+    let deg = frame::enu_yaw_to_ned(yaw_enu_rad).to_degrees().rem_euclid(360.0);
+    ((deg * 100.0).round() as u16) % 36000
+}
+
+pub fn heartbeat(ap: &Autopilot) -> MavMessage {
+    let kind = ap.kind;
+    let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+    match kind {
+        VehicleKind::Multicopter => {
+            base |= MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED | MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED;
+        }
+        VehicleKind::Ugv => {
+            if matches!(ap.mode, modes::rover::MANUAL | modes::rover::ACRO) {
+                base |= MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED;
+            }
+        }
+    }
+    if modes::uses_position_control(kind, ap.mode) {
+        base |= MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
+    }
+    if ap.armed {
+        base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+    }
+    let system_status = if ap.crashed {
+        MavState::MAV_STATE_CRITICAL
+    } else if ap.armed && (kind == VehicleKind::Ugv || !ap.landed()) {
+        MavState::MAV_STATE_ACTIVE
+    } else {
+        MavState::MAV_STATE_STANDBY
+    };
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: ap.mode,
+        mavtype: match kind {
+            VehicleKind::Multicopter => MavType::MAV_TYPE_QUADROTOR,
+            VehicleKind::Ugv => MavType::MAV_TYPE_GROUND_ROVER,
+        },
+        autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        base_mode: base,
+        system_status,
+        mavlink_version: 3,
+    })
+}
+
+pub fn sys_status(ap: &Autopilot) -> MavMessage {
+    use MavSysStatusSensor as S;
+    let present = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
+        | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL
+        | S::MAV_SYS_STATUS_SENSOR_3D_MAG
+        | S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+        | S::MAV_SYS_STATUS_SENSOR_GPS
+        | S::MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+        | S::MAV_SYS_STATUS_SENSOR_YAW_POSITION
+        | S::MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        | S::MAV_SYS_STATUS_AHRS
+        | S::MAV_SYS_STATUS_SENSOR_BATTERY;
+    let mut health = present;
+    if ap.prearm_failure().is_none() {
+        health |= S::MAV_SYS_STATUS_PREARM_CHECK;
+    }
+    MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+        onboard_control_sensors_present: present | S::MAV_SYS_STATUS_PREARM_CHECK,
+        onboard_control_sensors_enabled: present | S::MAV_SYS_STATUS_PREARM_CHECK,
+        onboard_control_sensors_health: health,
+        load: 100,
+        voltage_battery: 12_600,
+        current_battery: -1,
+        battery_remaining: -1,
+        ..Default::default()
+    })
+}
+
+pub fn attitude(k: &Kinematics, now_us: u64) -> MavMessage {
+    let (roll, pitch, yaw, rates) = ned_attitude(k);
+    MavMessage::ATTITUDE(ATTITUDE_DATA {
+        time_boot_ms: time_boot_ms(now_us),
+        roll: roll as f32,
+        pitch: pitch as f32,
+        yaw: yaw as f32,
+        rollspeed: rates.x as f32,
+        pitchspeed: rates.y as f32,
+        yawspeed: rates.z as f32,
+    })
+}
+
+pub fn local_position(k: &Kinematics, now_us: u64) -> MavMessage {
+    let p = frame::enu_to_ned(k.pos_m);
+    let v = frame::enu_to_ned(k.vel_m_s);
+    MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+        time_boot_ms: time_boot_ms(now_us),
+        x: p.x as f32,
+        y: p.y as f32,
+        z: p.z as f32,
+        vx: v.x as f32,
+        vy: v.y as f32,
+        vz: v.z as f32,
+    })
+}
+
+pub fn global_position(k: &Kinematics, world: &World, home_m: Vector3<f64>, now_us: u64) -> MavMessage {
+    let g = world.scenario.origin.enu_to_geodetic(k.pos_m);
+    let v = frame::enu_to_ned(k.vel_m_s);
+    MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+        time_boot_ms: time_boot_ms(now_us),
+        lat: (g.lat_deg * 1e7).round() as i32,
+        lon: (g.lon_deg * 1e7).round() as i32,
+        alt: (g.alt_m * 1000.0).round() as i32,
+        relative_alt: ((k.pos_m.z - home_m.z) * 1000.0).round() as i32,
+        vx: (v.x * 100.0).round() as i16,
+        vy: (v.y * 100.0).round() as i16,
+        vz: (v.z * 100.0).round() as i16,
+        hdg: heading_cdeg(k.yaw_rad),
+    })
+}
+
+/// GPS_RAW_INT with a little seeded receiver noise on the position.
+pub fn gps_raw(k: &Kinematics, world: &World, noise_m: Vector3<f64>, now_us: u64) -> MavMessage {
+    let g = world.scenario.origin.enu_to_geodetic(k.pos_m + noise_m);
+    let ground_speed = k.vel_m_s.xy().norm();
+    let cog = if ground_speed > 0.2 { heading_cdeg(k.vel_m_s.y.atan2(k.vel_m_s.x)) } else { 0 };
+    MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+        time_usec: now_us,
+        lat: (g.lat_deg * 1e7).round() as i32,
+        lon: (g.lon_deg * 1e7).round() as i32,
+        alt: (g.alt_m * 1000.0).round() as i32,
+        eph: 70,
+        epv: 110,
+        vel: (ground_speed * 100.0).round() as u16,
+        cog,
+        fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
+        satellites_visible: 14,
+        alt_ellipsoid: (g.alt_m * 1000.0).round() as i32,
+        h_acc: 300,
+        v_acc: 500,
+        vel_acc: 100,
+        hdg_acc: 0,
+        yaw: 0,
+    })
+}
+
+pub fn vfr_hud(k: &Kinematics, world: &World) -> MavMessage {
+    let g = world.scenario.origin.enu_to_geodetic(k.pos_m);
+    let speed = k.vel_m_s.xy().norm() as f32;
+    MavMessage::VFR_HUD(VFR_HUD_DATA {
+        airspeed: speed,
+        groundspeed: speed,
+        alt: g.alt_m as f32,
+        climb: k.vel_m_s.z as f32,
+        heading: (heading_cdeg(k.yaw_rad) / 100) as i16,
+        throttle: k.throttle_pct.round() as u16,
+    })
+}
+
+pub fn extended_sys_state(ap: &Autopilot) -> MavMessage {
+    MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+        vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+        landed_state: ap.landed_state,
+    })
+}
+
+pub fn battery(energy: f64) -> MavMessage {
+    let mut voltages = [u16::MAX; 10];
+    voltages[0] = 12_600;
+    MavMessage::BATTERY_STATUS(BATTERY_STATUS_DATA {
+        current_consumed: -1,
+        // hJ, the contract: the scenario's energy units, rounded.
+        energy_consumed: energy.round().clamp(i32::MIN as f64, i32::MAX as f64) as i32,
+        temperature: i16::MAX,
+        voltages,
+        current_battery: -1,
+        id: 0,
+        battery_function: MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
+        mavtype: MavBatteryType::MAV_BATTERY_TYPE_LIPO,
+        battery_remaining: -1,
+        ..Default::default()
+    })
+}
+
+pub fn home_position(world: &World, home_m: Vector3<f64>, now_us: u64) -> MavMessage {
+    let g = world.scenario.origin.enu_to_geodetic(home_m);
+    let ned = frame::enu_to_ned(home_m);
+    MavMessage::HOME_POSITION(HOME_POSITION_DATA {
+        latitude: (g.lat_deg * 1e7).round() as i32,
+        longitude: (g.lon_deg * 1e7).round() as i32,
+        altitude: (g.alt_m * 1000.0).round() as i32,
+        x: ned.x as f32,
+        y: ned.y as f32,
+        z: ned.z as f32,
+        q: [1.0, 0.0, 0.0, 0.0],
+        approach_x: 0.0,
+        approach_y: 0.0,
+        approach_z: 0.0,
+        time_usec: now_us,
+    })
+}
+
+pub fn system_time(now_us: u64) -> MavMessage {
+    MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA { time_unix_usec: SIM_EPOCH_UNIX_US + now_us, time_boot_ms: time_boot_ms(now_us) })
+}
+
+pub fn named_value(name: &str, value: f64, now_us: u64) -> MavMessage {
+    MavMessage::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA { time_boot_ms: time_boot_ms(now_us), value: value as f32, name: name.into() })
+}
+
+pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
+    // 50 characters fit one message; longer texts are cut at a character boundary.
+    let mut end = text.len().min(50);
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    MavMessage::STATUSTEXT(STATUSTEXT_DATA { severity, text: text[..end].into(), id: 0, chunk_seq: 0 })
+}
+
+pub fn autopilot_version(sysid: u8) -> MavMessage {
+    use MavProtocolCapability as C;
+    MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
+        capabilities: C::MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+            | C::MAV_PROTOCOL_CAPABILITY_MISSION_INT
+            | C::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+            | C::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+            | C::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+            | C::MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            | C::MAV_PROTOCOL_CAPABILITY_FTP
+            | C::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+            | C::MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+            | C::MAV_PROTOCOL_CAPABILITY_MISSION_RALLY,
+        uid: 0x5349_544c_0000_0000 | sysid as u64,
+        // 4.6.0, official release type.
+        flight_sw_version: (4 << 24) | (6 << 16) | 255,
+        middleware_sw_version: 0,
+        os_sw_version: 0,
+        board_version: 0,
+        vendor_id: 0x1209,
+        product_id: 0x5741,
+        flight_custom_version: *b"sitlrust",
+        middleware_custom_version: [0; 8],
+        os_custom_version: [0; 8],
+        uid2: [0; 18],
+    })
+}

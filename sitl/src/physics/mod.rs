@@ -1,0 +1,437 @@
+//! The physics of the yard: every vehicle's body and controllers, stepped at a
+//! fixed 400 Hz in simulated time, with ground and deck contact, the gripper
+//! and valve couplings, collisions with the scenario's obstacles and the
+//! energy drawn. No I/O, no clock: [`World::step`] is the only way time passes.
+
+pub mod coupling;
+pub mod demand;
+pub mod multicopter;
+pub mod pid;
+pub mod ugv;
+
+use std::collections::VecDeque;
+
+use nalgebra::{UnitQuaternion, Vector3};
+use world::{Scenario, Vehicle, VehicleKind};
+
+pub use coupling::{CouplingError, GripTarget, Gripper, Turn, ValveState};
+pub use demand::{Demand, Motion, YawDemand};
+use multicopter::{CopterParams, Multicopter, Support, GRAVITY_M_S2};
+use ugv::{Ugv, UgvParams};
+
+/// The fixed physics step: 400 Hz.
+pub const STEP_US: u64 = 2_500;
+const STEP_S: f64 = STEP_US as f64 * 1e-6;
+/// How close to the valve's grip point the UAV must hover to grip it.
+pub const VALVE_GRIP_RADIUS_M: f64 = 0.3;
+/// Moving further than this from the grip point pulls the gripper off the valve.
+const VALVE_HOLD_RADIUS_M: f64 = 0.6;
+
+/// Options of the physics that are not part of the scenario.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PhysicsOptions {
+    /// Energy per second a multicopter draws while airborne, on top of the
+    /// paper's per-metre model. Off (0) by default.
+    pub hover_energy_per_s: f64,
+}
+
+#[derive(Debug, Clone)]
+pub enum Body {
+    Copter(Multicopter),
+    Ugv(Ugv),
+}
+
+/// A UAV resting on a UGV's deck.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DeckContact {
+    pub ugv: usize,
+}
+
+/// One vehicle's body and the state the couplings add to it.
+#[derive(Debug, Clone)]
+pub struct VehicleSim {
+    pub spec: Vehicle,
+    pub body: Body,
+    pub demand: Demand,
+    /// Energy drawn so far, scenario units.
+    pub energy: f64,
+    /// Distance moved under the vehicle's own power.
+    pub distance_m: f64,
+    /// The obstacle it hit, once it has crashed.
+    pub crashed: Option<String>,
+    /// Copter: the deck it rests on.
+    pub on_deck: Option<DeckContact>,
+    pub gripper: Gripper,
+    /// UGV: the copter holding it.
+    pub carried_by: Option<usize>,
+    /// Horizontal offset of a perched UAV from the UGV's centre.
+    perch_offset_m: Vector3<f64>,
+}
+
+/// Snapshot of a body for telemetry (ENU; attitude of the FLU body).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Kinematics {
+    pub pos_m: Vector3<f64>,
+    pub vel_m_s: Vector3<f64>,
+    pub roll_rad: f64,
+    pub pitch_rad: f64,
+    pub yaw_rad: f64,
+    pub body_rate_rad_s: Vector3<f64>,
+    /// Resting on the ground, a deck, or (carried) hanging from a UAV.
+    pub in_contact: bool,
+    /// Thrust (copter) or drive effort (UGV), 0..100.
+    pub throttle_pct: f64,
+}
+
+/// Something a pilot should hear about.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PhysicsEvent {
+    Crashed { vehicle: usize, obstacle: String },
+    Gripped { vehicle: usize, target: GripTarget },
+    Released { vehicle: usize, target: GripTarget },
+    GripLost { vehicle: usize, target: GripTarget },
+    ValveTurned { vehicle: usize, angle_deg: f64 },
+}
+
+#[derive(Debug, Clone)]
+pub struct World {
+    pub scenario: Scenario,
+    pub vehicles: Vec<VehicleSim>,
+    pub valve: ValveState,
+    pub now_us: u64,
+    /// Crashes so far.
+    pub collisions: u32,
+    options: PhysicsOptions,
+    events: VecDeque<PhysicsEvent>,
+}
+
+impl World {
+    pub fn new(scenario: Scenario, options: PhysicsOptions) -> World {
+        let vehicles = scenario
+            .vehicles
+            .iter()
+            .map(|spec| {
+                let body = match spec.kind {
+                    VehicleKind::Multicopter => {
+                        Body::Copter(Multicopter::new(CopterParams::for_mass(spec.mass_kg, spec.max_accel_m_s2), spec.start, 0.0))
+                    }
+                    VehicleKind::Ugv => Body::Ugv(Ugv::new(
+                        UgvParams { max_accel_m_s2: spec.max_accel_m_s2, max_yaw_rate_rad_s: 1.0 },
+                        spec.start,
+                        0.0,
+                    )),
+                };
+                VehicleSim {
+                    spec: spec.clone(),
+                    body,
+                    demand: Demand::idle(),
+                    energy: 0.0,
+                    distance_m: 0.0,
+                    crashed: None,
+                    on_deck: None,
+                    gripper: Gripper::Open,
+                    carried_by: None,
+                    perch_offset_m: Vector3::zeros(),
+                }
+            })
+            .collect();
+        World { scenario, vehicles, valve: ValveState::default(), now_us: 0, collisions: 0, options, events: VecDeque::new() }
+    }
+
+    pub fn set_demand(&mut self, vehicle: usize, demand: Demand) {
+        if let Some(v) = self.vehicles.get_mut(vehicle) {
+            v.demand = demand;
+        }
+    }
+
+    pub fn poll_event(&mut self) -> Option<PhysicsEvent> {
+        self.events.pop_front()
+    }
+
+    /// One fixed step: UGVs first (decks move), then copters on their supports,
+    /// then carried bodies, gripper and valve timers, energy, collisions.
+    pub fn step(&mut self) {
+        self.now_us += STEP_US;
+        let before: Vec<Vector3<f64>> = self.vehicles.iter().map(|v| position(&v.body)).collect();
+        for i in 0..self.vehicles.len() {
+            let v = &mut self.vehicles[i];
+            let demand = if v.crashed.is_some() { Demand::idle() } else { v.demand };
+            if let (Body::Ugv(u), None) = (&mut v.body, v.carried_by) {
+                u.step(STEP_S, &demand);
+            }
+        }
+        for i in 0..self.vehicles.len() {
+            if matches!(self.vehicles[i].body, Body::Copter(_)) {
+                self.step_copter(i);
+            }
+        }
+        self.advance_gripper_and_valve();
+        for i in 0..self.vehicles.len() {
+            self.account_energy(i, before[i]);
+        }
+        self.check_collisions();
+    }
+
+    fn step_copter(&mut self, i: usize) {
+        let carrying = match self.vehicles[i].gripper.holding() {
+            Some(GripTarget::Ugv(u)) => Some(u),
+            _ => None,
+        };
+        let payload_kg = carrying.map_or(0.0, |u| self.vehicles[u].spec.mass_kg);
+        let (support, deck) = self.support_for(i, carrying);
+        let v = &mut self.vehicles[i];
+        let demand = if v.crashed.is_some() { Demand::idle() } else { v.demand };
+        let Body::Copter(c) = &mut v.body else { return };
+        c.step(STEP_S, &demand, payload_kg, support);
+        v.on_deck = if c.in_contact { deck.map(|ugv| DeckContact { ugv }) } else { None };
+        let (pos, vel) = (c.pos_m, c.vel_m_s);
+        if let Some(u) = carrying {
+            let offset = v.perch_offset_m;
+            let deck_h = self.vehicles[u].spec.deck_height_m;
+            if let Body::Ugv(ugv) = &mut self.vehicles[u].body {
+                ugv.carried_to(pos - offset - Vector3::z() * deck_h, vel);
+            }
+        }
+    }
+
+    /// The surface under copter `i`: the ground under a carried UGV, a deck it
+    /// is above, or the ground.
+    fn support_for(&self, i: usize, carrying: Option<usize>) -> (Support, Option<usize>) {
+        let ground = Support { z_m: 0.0, vel_m_s: Vector3::zeros() };
+        let Body::Copter(c) = &self.vehicles[i].body else { return (ground, None) };
+        if let Some(u) = carrying {
+            return (Support { z_m: self.vehicles[u].spec.deck_height_m, vel_m_s: Vector3::zeros() }, Some(u));
+        }
+        for (j, other) in self.vehicles.iter().enumerate() {
+            let Body::Ugv(u) = &other.body else { continue };
+            let deck_z = u.pos_m.z + other.spec.deck_height_m;
+            let dx = c.pos_m.x - u.pos_m.x;
+            let dy = c.pos_m.y - u.pos_m.y;
+            let above = c.pos_m.z >= deck_z - 0.02;
+            if above && (dx * dx + dy * dy).sqrt() <= other.spec.radius {
+                return (Support { z_m: deck_z, vel_m_s: u.vel_m_s }, Some(j));
+            }
+        }
+        (ground, None)
+    }
+
+    fn advance_gripper_and_valve(&mut self) {
+        let now = self.now_us;
+        for i in 0..self.vehicles.len() {
+            match self.vehicles[i].gripper {
+                Gripper::Closing { target, done_us } if now >= done_us => {
+                    let m = self.vehicles[i].spec.manipulation;
+                    self.vehicles[i].gripper = Gripper::Holding(target);
+                    match target {
+                        GripTarget::Ugv(u) => {
+                            self.vehicles[i].energy += m.perch_cost;
+                            self.vehicles[u].carried_by = Some(i);
+                            let (up, cp) = (position(&self.vehicles[u].body), position(&self.vehicles[i].body));
+                            self.vehicles[i].perch_offset_m = Vector3::new(cp.x - up.x, cp.y - up.y, 0.0);
+                        }
+                        GripTarget::Valve => self.vehicles[i].energy += m.grip_cost,
+                    }
+                    self.events.push_back(PhysicsEvent::Gripped { vehicle: i, target });
+                }
+                Gripper::Opening { target, done_us } if now >= done_us => {
+                    self.vehicles[i].gripper = Gripper::Open;
+                    if let GripTarget::Ugv(u) = target {
+                        self.vehicles[i].energy += self.vehicles[i].spec.manipulation.release_cost;
+                        self.vehicles[u].carried_by = None;
+                        if let Body::Ugv(ugv) = &mut self.vehicles[u].body {
+                            let p = ugv.pos_m;
+                            ugv.carried_to(Vector3::new(p.x, p.y, 0.0), Vector3::zeros());
+                        }
+                    }
+                    self.events.push_back(PhysicsEvent::Released { vehicle: i, target });
+                }
+                Gripper::Holding(GripTarget::Valve) => {
+                    let p = position(&self.vehicles[i].body);
+                    if (p - self.scenario.valve.grip_point).norm() > VALVE_HOLD_RADIUS_M {
+                        self.vehicles[i].gripper = Gripper::Open;
+                        self.valve.turn = None;
+                        self.events.push_back(PhysicsEvent::GripLost { vehicle: i, target: GripTarget::Valve });
+                    }
+                }
+                _ => {}
+            }
+        }
+        if let Some(turn) = self.valve.advance(now) {
+            if let Some(v) = self.vehicles.get_mut(turn.by_vehicle) {
+                v.energy += v.spec.manipulation.turn_cost;
+            }
+            self.events.push_back(PhysicsEvent::ValveTurned { vehicle: turn.by_vehicle, angle_deg: turn.to_deg });
+        }
+    }
+
+    /// The paper's model: energy per metre moved, by mode (flying, carrying,
+    /// driving); a copter resting on a deck rides for free, a carried UGV too.
+    fn account_energy(&mut self, i: usize, before: Vector3<f64>) {
+        let hover = self.options.hover_energy_per_s;
+        let v = &mut self.vehicles[i];
+        let now = position(&v.body);
+        let (moved_m, per_m, airborne) = match &v.body {
+            Body::Copter(c) => {
+                let carrying = matches!(v.gripper.holding(), Some(GripTarget::Ugv(_)));
+                let per_m = if carrying { v.spec.energy_per_m_carrying } else { v.spec.energy_per_m };
+                let own = if c.in_contact { 0.0 } else { (now - before).norm() };
+                (own, per_m, !c.in_contact)
+            }
+            Body::Ugv(_) => {
+                let d = if v.carried_by.is_some() { 0.0 } else { (now - before).xy().norm() };
+                (d, v.spec.energy_per_m, false)
+            }
+        };
+        v.distance_m += moved_m;
+        v.energy += moved_m * per_m;
+        if airborne {
+            v.energy += hover * STEP_S;
+        }
+    }
+
+    /// A vehicle crashes when its body (a sphere of its radius at the body's
+    /// centre) touches an obstacle; it stops and never crashes twice.
+    fn check_collisions(&mut self) {
+        for i in 0..self.vehicles.len() {
+            if self.vehicles[i].crashed.is_some() {
+                continue;
+            }
+            let v = &self.vehicles[i];
+            let centre = match &v.body {
+                Body::Copter(c) => c.pos_m,
+                Body::Ugv(u) => u.pos_m + Vector3::z() * (v.spec.deck_height_m * 0.5),
+            };
+            let hit = self.scenario.obstacles.iter().find(|o| o.shape.distance(centre) < v.spec.radius);
+            if let Some(o) = hit {
+                let name = o.name.clone();
+                self.collisions += 1;
+                self.vehicles[i].crashed = Some(name.clone());
+                if let Body::Ugv(u) = &mut self.vehicles[i].body {
+                    let p = u.pos_m;
+                    u.carried_to(p, Vector3::zeros());
+                }
+                self.events.push_back(PhysicsEvent::Crashed { vehicle: i, obstacle: name });
+            }
+        }
+    }
+
+    /// DO_GRIPPER grab: perch on the deck the UAV rests on, or grip the valve
+    /// from its grip point. Idempotent when already holding.
+    pub fn grab(&mut self, i: usize) -> Result<GripTarget, CouplingError> {
+        let grip_point = self.scenario.valve.grip_point;
+        let now = self.now_us;
+        let v = self.vehicles.get(i).ok_or(CouplingError::NoGripper)?;
+        let Body::Copter(c) = &v.body else { return Err(CouplingError::NoGripper) };
+        if v.crashed.is_some() {
+            return Err(CouplingError::Crashed);
+        }
+        match v.gripper {
+            Gripper::Holding(t) => return Ok(t),
+            Gripper::Closing { target, .. } => return Ok(target),
+            Gripper::Opening { .. } => return Err(CouplingError::Busy),
+            Gripper::Open => {}
+        }
+        let m = v.spec.manipulation;
+        let (target, duration_s) = match v.on_deck {
+            Some(d) if c.in_contact => (GripTarget::Ugv(d.ugv), m.perch_duration_s),
+            _ if !c.in_contact && (c.pos_m - grip_point).norm() <= VALVE_GRIP_RADIUS_M => (GripTarget::Valve, m.grip_duration_s),
+            _ => return Err(CouplingError::NothingToGrip(VALVE_GRIP_RADIUS_M)),
+        };
+        self.vehicles[i].gripper = Gripper::Closing { target, done_us: now + secs_to_us(duration_s) };
+        Ok(target)
+    }
+
+    /// DO_GRIPPER release: let go of the UGV (only with its wheels on the
+    /// ground) or the valve. Idempotent when open.
+    pub fn release(&mut self, i: usize) -> Result<Option<GripTarget>, CouplingError> {
+        let now = self.now_us;
+        let v = self.vehicles.get(i).ok_or(CouplingError::NoGripper)?;
+        let Body::Copter(c) = &v.body else { return Err(CouplingError::NoGripper) };
+        let target = match v.gripper {
+            Gripper::Open => return Ok(None),
+            Gripper::Closing { .. } => {
+                self.vehicles[i].gripper = Gripper::Open;
+                return Ok(None);
+            }
+            Gripper::Opening { target, .. } => return Ok(Some(target)),
+            Gripper::Holding(t) => t,
+        };
+        let duration_s = match target {
+            GripTarget::Ugv(u) => {
+                let ugv_z = position(&self.vehicles[u].body).z;
+                if !(c.in_contact && ugv_z <= 1e-3) {
+                    return Err(CouplingError::UgvNotOnGround);
+                }
+                v.spec.manipulation.release_duration_s
+            }
+            GripTarget::Valve => 0.0,
+        };
+        self.vehicles[i].gripper = Gripper::Opening { target, done_us: now + secs_to_us(duration_s) };
+        Ok(Some(target))
+    }
+
+    /// MAV_CMD_USER_1: turn the gripped valve by `deg` over `duration_s`
+    /// (0 = the scenario's turn_duration).
+    pub fn turn_valve(&mut self, i: usize, deg: f64, duration_s: f64) -> Result<(), CouplingError> {
+        let v = self.vehicles.get(i).ok_or(CouplingError::NoGripper)?;
+        if v.gripper != Gripper::Holding(GripTarget::Valve) {
+            return Err(CouplingError::ValveNotGripped);
+        }
+        if self.valve.turn.is_some() {
+            return Err(CouplingError::ValveTurning);
+        }
+        let duration_s = if duration_s > 0.0 && duration_s.is_finite() { duration_s } else { v.spec.manipulation.turn_duration_s };
+        let from = self.valve.angle_deg;
+        self.valve.turn =
+            Some(Turn { by_vehicle: i, from_deg: from, to_deg: from + deg, start_us: self.now_us, end_us: self.now_us + secs_to_us(duration_s) });
+        Ok(())
+    }
+
+    pub fn kinematics(&self, i: usize) -> Kinematics {
+        match &self.vehicles[i].body {
+            Body::Copter(c) => {
+                let (roll, pitch, yaw) = c.attitude.euler_angles();
+                let weight = c.params.mass_kg * GRAVITY_M_S2 * c.params.thrust_to_weight;
+                Kinematics {
+                    pos_m: c.pos_m,
+                    vel_m_s: c.vel_m_s,
+                    roll_rad: roll,
+                    pitch_rad: pitch,
+                    yaw_rad: yaw,
+                    body_rate_rad_s: c.rate_rad_s,
+                    in_contact: c.in_contact,
+                    throttle_pct: (100.0 * c.thrust_n / weight).clamp(0.0, 100.0),
+                }
+            }
+            Body::Ugv(u) => Kinematics {
+                pos_m: u.pos_m,
+                vel_m_s: u.vel_m_s,
+                roll_rad: 0.0,
+                pitch_rad: 0.0,
+                yaw_rad: u.yaw_rad,
+                body_rate_rad_s: Vector3::new(0.0, 0.0, u.yaw_rate_rad_s),
+                in_contact: self.vehicles[i].carried_by.is_none() || u.pos_m.z <= 1e-3,
+                throttle_pct: (100.0 * u.vel_m_s.norm() / self.vehicles[i].spec.max_speed_m_s).clamp(0.0, 100.0),
+            },
+        }
+    }
+
+    /// The attitude of vehicle `i` as a quaternion (for tools that want one).
+    pub fn attitude(&self, i: usize) -> UnitQuaternion<f64> {
+        match &self.vehicles[i].body {
+            Body::Copter(c) => c.attitude,
+            Body::Ugv(u) => UnitQuaternion::from_euler_angles(0.0, 0.0, u.yaw_rad),
+        }
+    }
+}
+
+fn position(body: &Body) -> Vector3<f64> {
+    match body {
+        Body::Copter(c) => c.pos_m,
+        Body::Ugv(u) => u.pos_m,
+    }
+}
+
+pub fn secs_to_us(s: f64) -> u64 {
+    (s.max(0.0) * 1e6).round() as u64
+}

@@ -1,0 +1,331 @@
+//! Whole-mission flows through the sans-IO core: messages in, simulated time
+//! forward, telemetry and acks out. No sockets, no sleeping.
+
+use mavlink::MavHeader;
+use mavlink::MavlinkVersion;
+use mavlink::dialects::ardupilotmega::*;
+use nalgebra::Vector3;
+use sitl::autopilot::{Outgoing, PeerId};
+use sitl::serve::Inbound;
+use sitl::{SimOptions, Simulation};
+use world::{Scenario, frame};
+
+const UAV: usize = 0;
+const UGV: usize = 1;
+const GCS: PeerId = PeerId(1);
+
+struct Harness {
+    sim: Simulation,
+    texts: Vec<String>,
+    acks: Vec<(usize, u16, u8)>,
+    named: Vec<(usize, String, f32)>,
+}
+
+impl Harness {
+    fn new() -> Harness {
+        Harness::with(Scenario::builtin())
+    }
+
+    fn with(scenario: Scenario) -> Harness {
+        Harness { sim: Simulation::new(scenario, SimOptions::default()), texts: vec![], acks: vec![], named: vec![] }
+    }
+
+    fn send(&mut self, vehicle: usize, msg: MavMessage) {
+        let header = MavHeader { system_id: 255, component_id: 190, sequence: 0 };
+        self.sim.handle_inbound(vehicle, GCS, Inbound::Message { header, msg, version: MavlinkVersion::V2 });
+        self.drain();
+    }
+
+    fn drain(&mut self) {
+        while let Some((v, t)) = self.sim.poll_transmit() {
+            match t.payload {
+                Outgoing::Message(MavMessage::STATUSTEXT(s)) => self.texts.push(s.text.to_str().unwrap_or("").to_string()),
+                Outgoing::Message(MavMessage::COMMAND_ACK(a)) => self.acks.push((v, a.command as u16, a.result as u8)),
+                Outgoing::Message(MavMessage::NAMED_VALUE_FLOAT(n)) => {
+                    self.named.push((v, n.name.to_str().unwrap_or("").to_string(), n.value))
+                }
+                Outgoing::UnknownCommandAck { command, result, .. } => self.acks.push((v, command, result)),
+                _ => {}
+            }
+        }
+    }
+
+    fn command(&mut self, vehicle: usize, command: MavCmd, p: [f32; 7]) -> u8 {
+        self.acks.clear();
+        self.send(
+            vehicle,
+            MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+                param1: p[0],
+                param2: p[1],
+                param3: p[2],
+                param4: p[3],
+                param5: p[4],
+                param6: p[5],
+                param7: p[6],
+                command,
+                target_system: vehicle as u8 + 1,
+                target_component: 1,
+                confirmation: 0,
+            }),
+        );
+        let ack = self.acks.iter().find(|a| a.1 == command as u16).copied();
+        ack.map(|a| a.2).unwrap_or_else(|| panic!("no ack for {command:?}"))
+    }
+
+    fn run_s(&mut self, s: f64) {
+        let until = self.sim.now_us() + (s * 1e6) as u64;
+        while self.sim.now_us() < until {
+            self.sim.step();
+            self.drain();
+        }
+    }
+
+    fn pos(&self, vehicle: usize) -> Vector3<f64> {
+        self.sim.world.kinematics(vehicle).pos_m
+    }
+
+    fn guided_arm(&mut self, vehicle: usize) {
+        let guided = if vehicle == UAV { 4.0 } else { 15.0 };
+        assert_eq!(self.command(vehicle, MavCmd::MAV_CMD_DO_SET_MODE, [1.0, guided, 0., 0., 0., 0., 0.]), 0);
+        assert_eq!(self.command(vehicle, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0., 0., 0., 0., 0., 0.]), 0);
+    }
+
+    fn takeoff(&mut self, alt: f32) {
+        self.guided_arm(UAV);
+        assert_eq!(self.command(UAV, MavCmd::MAV_CMD_NAV_TAKEOFF, [0., 0., 0., 0., 0., 0., alt]), 0);
+    }
+
+    /// A GUIDED position target in local ENU, sent as LOCAL_NED.
+    fn goto(&mut self, vehicle: usize, enu: Vector3<f64>) {
+        let ned = frame::enu_to_ned(enu);
+        self.send(
+            vehicle,
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+                x: ned.x as f32,
+                y: ned.y as f32,
+                z: ned.z as f32,
+                type_mask: PositionTargetTypemask::from_bits_truncate(3576),
+                target_system: vehicle as u8 + 1,
+                target_component: 1,
+                coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+                ..Default::default()
+            }),
+        );
+    }
+
+    fn set_param(&mut self, vehicle: usize, name: &str, value: f32) {
+        self.send(
+            vehicle,
+            MavMessage::PARAM_SET(PARAM_SET_DATA {
+                param_value: value,
+                target_system: vehicle as u8 + 1,
+                target_component: 1,
+                param_id: name.into(),
+                param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+            }),
+        );
+    }
+
+    fn said(&self, part: &str) -> bool {
+        self.texts.iter().any(|t| t.contains(part))
+    }
+
+    fn landed_state(&self, vehicle: usize) -> MavLandedState {
+        self.sim.autopilots[vehicle].landed_state
+    }
+}
+
+#[test]
+fn takeoff_to_five_metres_holds_within_thirty_centimetres() {
+    let mut h = Harness::new();
+    let start = h.pos(UAV);
+    h.takeoff(5.0);
+    h.run_s(10.0);
+    let mut worst: f64 = 0.0;
+    for _ in 0..100 {
+        h.run_s(0.1);
+        worst = worst.max((h.pos(UAV) - (start + Vector3::new(0.0, 0.0, 5.0))).norm());
+    }
+    assert!(worst < 0.3, "drifted {worst} m from the takeoff point");
+    assert_eq!(h.landed_state(UAV), MavLandedState::MAV_LANDED_STATE_IN_AIR);
+}
+
+#[test]
+fn takeoff_is_refused_unless_armed_in_guided() {
+    let mut h = Harness::new();
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_NAV_TAKEOFF, [0., 0., 0., 0., 0., 0., 5.0]), 4);
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0., 0., 0., 0., 0., 0.]), 0);
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_NAV_TAKEOFF, [0., 0., 0., 0., 0., 0., 5.0]), 4, "STABILIZE has no takeoff");
+    assert!(h.said("Takeoff"));
+    assert_eq!(h.command(UGV, MavCmd::MAV_CMD_NAV_TAKEOFF, [0., 0., 0., 0., 0., 0., 5.0]), 3, "a rover has no takeoff");
+}
+
+#[test]
+fn position_target_reached_then_land_and_auto_disarm() {
+    let mut h = Harness::new();
+    h.takeoff(3.0);
+    h.run_s(6.0);
+    let target = Vector3::new(6.0, 3.0, 3.0);
+    h.goto(UAV, target);
+    h.run_s(12.0);
+    assert!((h.pos(UAV) - target).norm() < 0.3, "at {:?}", h.pos(UAV));
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_NAV_LAND, [0.0; 7]), 0);
+    h.run_s(9.0);
+    assert_eq!(h.landed_state(UAV), MavLandedState::MAV_LANDED_STATE_ON_GROUND);
+    assert!(h.sim.autopilots[UAV].armed, "still inside DISARM_DELAY");
+    h.run_s(11.0);
+    assert!(!h.sim.autopilots[UAV].armed, "disarmed itself after landing");
+    assert!(h.said("Disarming"));
+}
+
+#[test]
+fn velocity_setpoint_times_out_after_three_seconds() {
+    let mut h = Harness::new();
+    h.takeoff(3.0);
+    h.run_s(6.0);
+    h.send(
+        UAV,
+        MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+            vx: 1.0,
+            type_mask: PositionTargetTypemask::from_bits_truncate(3527),
+            target_system: 1,
+            target_component: 1,
+            coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+            ..Default::default()
+        }),
+    );
+    h.run_s(2.5);
+    assert!(h.sim.world.kinematics(UAV).vel_m_s.y > 0.7, "flying north");
+    h.run_s(4.0);
+    assert!(h.sim.world.kinematics(UAV).vel_m_s.norm() < 0.2, "stopped after the timeout");
+}
+
+#[test]
+fn ugv_strafes_sideways_to_a_point_keeping_its_heading() {
+    let mut h = Harness::new();
+    h.guided_arm(UGV);
+    let start = h.pos(UGV);
+    let target = start + Vector3::new(0.0, -2.5, 0.0);
+    h.goto(UGV, target);
+    h.run_s(8.0);
+    assert!((h.pos(UGV) - target).norm() < 0.1, "at {:?}", h.pos(UGV));
+    assert!(h.sim.world.kinematics(UGV).yaw_rad.abs() < 1e-6);
+}
+
+#[test]
+fn unknown_and_rover_commands_are_answered() {
+    let mut h = Harness::new();
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_DO_DIGICAM_CONTROL, [0.0; 7]), 3);
+    h.acks.clear();
+    h.sim.handle_inbound(
+        UAV,
+        GCS,
+        Inbound::UnknownCommand { header: MavHeader { system_id: 255, component_id: 190, sequence: 0 }, command: 54321, target_system: 1, target_component: 1 },
+    );
+    h.drain();
+    assert_eq!(h.acks, vec![(UAV, 54321, 3)]);
+}
+
+#[test]
+fn flying_into_a_wall_crashes_and_says_so() {
+    let mut h = Harness::new();
+    h.takeoff(2.0);
+    h.run_s(4.0);
+    // crates_a spans x 6..8, y 8..12, z 0..3: fly straight through it.
+    h.goto(UAV, Vector3::new(7.0, 10.0, 2.0));
+    h.run_s(15.0);
+    assert!(h.said("Crash: hit crates_a"), "{:?}", h.texts);
+    assert!(!h.sim.autopilots[UAV].armed);
+    assert_eq!(h.sim.summary().collisions, 1);
+    assert!(h.sim.summary().vehicles["uav"].crashed);
+}
+
+/// The whole coupling chain: land on the UGV, ride, perch, lift over the
+/// pipeline, set down, release, then grip and turn the valve.
+#[test]
+fn ride_perch_lift_release_and_turn_the_valve() {
+    let mut h = Harness::new();
+    h.set_param(UAV, "DISARM_DELAY", 0.0);
+    h.guided_arm(UGV);
+    h.takeoff(2.0);
+    h.run_s(5.0);
+    // Over the deck, then land on it.
+    let deck = h.pos(UGV) + Vector3::new(0.0, 0.0, 1.5);
+    h.goto(UAV, deck);
+    h.run_s(8.0);
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_NAV_LAND, [0.0; 7]), 0);
+    h.run_s(6.0);
+    assert_eq!(h.landed_state(UAV), MavLandedState::MAV_LANDED_STATE_ON_GROUND);
+    assert!(h.said("Landed on ugv"), "{:?}", h.texts);
+    assert!((h.pos(UAV).z - 0.35).abs() < 0.01);
+    // Ride: the UGV drives towards the pipeline, the UAV comes along.
+    let energy_before = h.sim.world.vehicles[UAV].energy;
+    h.goto(UGV, Vector3::new(13.5, 3.0, 0.0));
+    h.run_s(16.0);
+    assert!((h.pos(UGV) - Vector3::new(13.5, 3.0, 0.0)).norm() < 0.1, "ugv at {:?}", h.pos(UGV));
+    assert!((h.pos(UAV).xy() - h.pos(UGV).xy()).norm() < 0.45, "uav rode along: {:?}", h.pos(UAV));
+    assert!(h.sim.world.vehicles[UAV].energy - energy_before < 1e-6, "riding costs the UAV nothing");
+    assert!(h.sim.autopilots[UAV].armed, "DISARM_DELAY 0: no auto-disarm on the deck");
+    // Perch and lift over the pipeline.
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_DO_GRIPPER, [0.0, 1.0, 0., 0., 0., 0., 0.]), 0);
+    h.run_s(1.5);
+    assert!(h.said("grabbed UGV"), "{:?}", h.texts);
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 4.0, 0., 0., 0., 0., 0.]), 0);
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_NAV_TAKEOFF, [0., 0., 0., 0., 0., 0., 2.5]), 0);
+    h.run_s(8.0);
+    assert!(h.pos(UGV).z > 1.5, "the UGV hangs below: {:?}", h.pos(UGV));
+    let carried_energy = h.sim.world.vehicles[UAV].energy;
+    h.goto(UAV, Vector3::new(17.0, 3.0, 2.85));
+    h.run_s(12.0);
+    let uav = h.pos(UAV);
+    assert!(uav.x > 16.5, "across the pipeline: {uav:?}");
+    let flown = h.sim.world.vehicles[UAV].energy - carried_energy;
+    assert!(flown > 100.0 * 3.0, "carrying costs E'_UAV per metre: {flown}");
+    // Release in the air is refused.
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_DO_GRIPPER, [0.0, 0.0, 0., 0., 0., 0., 0.]), 4);
+    assert!(h.said("wheels are on the ground"));
+    // Set down until the wheels touch, then release.
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_NAV_LAND, [0.0; 7]), 0);
+    h.run_s(8.0);
+    assert!(h.pos(UGV).z.abs() < 1e-6, "ugv on the ground: {:?}", h.pos(UGV));
+    assert_eq!(h.landed_state(UAV), MavLandedState::MAV_LANDED_STATE_ON_GROUND);
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_DO_GRIPPER, [0.0, 0.0, 0., 0., 0., 0., 0.]), 0);
+    h.run_s(1.5);
+    assert!(h.said("released UGV"));
+    assert_eq!(h.sim.world.vehicles[UGV].carried_by, None);
+    // Fly to the valve's grip point, grip, turn.
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 4.0, 0., 0., 0., 0., 0.]), 0);
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_NAV_TAKEOFF, [0., 0., 0., 0., 0., 0., 1.5]), 0);
+    h.run_s(5.0);
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_USER_1, [90.0, 2.0, 0., 0., 0., 0., 0.]), 4, "not gripped yet");
+    let grip = h.sim.world.scenario.valve.grip_point;
+    h.goto(UAV, grip);
+    h.run_s(10.0);
+    assert!((h.pos(UAV) - grip).norm() < 0.3, "at the grip point: {:?}", h.pos(UAV));
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_DO_GRIPPER, [0.0, 1.0, 0., 0., 0., 0., 0.]), 0);
+    h.run_s(10.5);
+    assert!(h.said("grabbed valve"), "{:?}", h.texts);
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_USER_1, [90.0, 0.0, 0., 0., 0., 0., 0.]), 0);
+    h.run_s(16.0);
+    assert!(h.said("Valve turned to 90 deg"), "{:?}", h.texts);
+    let last_valve = h.named.iter().rev().find(|n| n.1 == "valve_deg").unwrap();
+    assert_eq!(last_valve.2, 90.0);
+    let s = h.sim.summary();
+    assert!(s.valve_turned && s.valve_deg == 90.0 && s.collisions == 0);
+    let e = s.vehicles["uav"].energy;
+    let last_energy = h.named.iter().rev().find(|n| n.0 == UAV && n.1 == "energy").unwrap().2 as f64;
+    assert!((last_energy - e).abs() < 60.0, "streamed {last_energy} vs {e}");
+}
+
+#[test]
+fn same_seed_same_run() {
+    let run = || {
+        let mut h = Harness::new();
+        h.takeoff(4.0);
+        h.run_s(3.0);
+        h.goto(UAV, Vector3::new(4.0, 6.0, 3.0));
+        h.run_s(3.0);
+        h.sim.summary()
+    };
+    assert_eq!(run(), run());
+}
