@@ -10,6 +10,9 @@
 
 use nalgebra::Vector3;
 
+/// A bend is taken as if rounded within this distance of its waypoint.
+pub const BEND_BLEND_M: f64 = 0.25;
+
 /// Why a trajectory cannot be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TrajectoryError {
@@ -109,13 +112,14 @@ impl Trajectory {
         let a = max_accel_m_s2;
         let n = pts.len();
         let lengths: Vec<f64> = pts.windows(2).map(|w| (w[1] - w[0]).norm()).collect();
-        // Speed allowed at each waypoint: rest at the ends; at a bend, the speed whose
-        // direction change the acceleration can absorb over the shorter neighbour segment.
+        // Speed allowed at each waypoint: rest at the ends; at a bend, the speed at which
+        // the acceleration limit rounds it within BEND_BLEND_M of the waypoint.
         let mut v = vec![0.0; n];
         for i in 1..n.saturating_sub(1) {
             let (d0, d1) = ((pts[i] - pts[i - 1]) / lengths[i - 1], (pts[i + 1] - pts[i]) / lengths[i]);
             let turn = d0.dot(&d1).clamp(-1.0, 1.0).acos();
-            let radius = lengths[i - 1].min(lengths[i]) / 2.0 / (turn / 2.0).tan().max(1e-12);
+            let blend = (lengths[i - 1].min(lengths[i]) / 2.0).min(BEND_BLEND_M);
+            let radius = blend / (turn / 2.0).tan().max(1e-12);
             v[i] = (a * radius).sqrt().min(max_speed_m_s);
         }
         for i in 1..n {

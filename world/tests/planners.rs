@@ -58,7 +58,9 @@ fn visibility_is_at_least_as_short_as_the_sampling_planners() {
         let exact = plan_path(&f.world, kind, from, to, &options("visibility", 1)).unwrap();
         for planner in ["rrt_star", "informed_rrt_star"] {
             let p = plan_path(&f.world, kind, from, to, &options(planner, 3000)).unwrap();
-            assert!(exact.length_m <= p.length_m * 1.0005, "{name}: visibility {} vs {planner} {}", exact.length_m, p.length_m);
+            // Exact on the floor; in 3D the refinement is local, so allow a little.
+            let tolerance = if kind == RobotKind::Ugv { 1.0005 } else { 1.003 };
+            assert!(exact.length_m <= p.length_m * tolerance, "{name}: visibility {} vs {planner} {}", exact.length_m, p.length_m);
         }
     }
 }

@@ -18,7 +18,7 @@ use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
 use nalgebra::Vector3;
-use world::lift::{carry_hop, first_obstacle_on_line, LIFT_STANDOFF_M};
+use world::lift::{first_obstacle_on_line, LIFT_STANDOFF_M};
 use world::plan::{plan_path, PlanOptions};
 use world::{RobotKind, Scenario, VehicleKind, World};
 
@@ -107,6 +107,9 @@ fn run_ompl(args: &Args, robot: &str, margin: f64) -> Result<Vec<serde_json::Val
     cmd.args(["--uav-extra-margin", &margin.to_string(), "--json"]).arg(&json);
     if script == "ompl_bench.py" {
         cmd.args(["--motion", "exact"]);
+    } else {
+        // Build the C++ peer inside our target dir, never in the shared folder.
+        cmd.arg("--build-dir").arg(repo_root().join("target/ompl-native-build"));
     }
     eprintln!("running {cmd:?}");
     let out = cmd.output().with_context(|| format!("cannot run {}", args.python))?;

@@ -17,6 +17,7 @@
 use nalgebra::Vector3;
 use parry3d::shape::{Ball, Cylinder, SharedShape};
 
+use super::convert::{pose_along, pose_at};
 use crate::scenario::{Bounds, Scenario, Vehicle, VehicleKind};
 
 /// The carried UGV's deck sits this many UAV radii below the UAV's centre.
@@ -77,6 +78,15 @@ impl Part {
             Solid::Column { radius, half_height } => SharedShape::new(Cylinder::new(half_height as f32, radius as f32)),
         };
         Part { offset, solid, shape }
+    }
+
+    /// The part's pose when the reference point is at `p` (parry's cylinders stand on
+    /// their local y axis; ours stand on z).
+    pub(crate) fn pose(&self, p: Vector3<f64>) -> parry3d::math::Pose {
+        match self.solid {
+            Solid::Ball { .. } => pose_at(p + self.offset),
+            Solid::Column { .. } => pose_along(p + self.offset, Vector3::z()),
+        }
     }
 
     /// Half extents of the part's bounding box.

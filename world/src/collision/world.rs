@@ -149,7 +149,7 @@ impl World {
         let motion = to_parry(b - a);
         for body in self.candidates(sweep_lo, sweep_hi).into_iter().map(|i| &self.bodies[i]) {
             for part in robot.parts() {
-                let start = pose_at(a + part.offset);
+                let start = part.pose(a);
                 let cast = query::cast_shapes(&start, motion, part.shape.as_ref(), &body.pose, parry3d::math::Vector::ZERO, body.solid.as_ref(), options);
                 match cast {
                     Ok(None) => {}
@@ -177,7 +177,7 @@ impl World {
         let mut best: Option<(f64, &str)> = None;
         for body in &self.bodies {
             for part in robot.parts() {
-                let pose = pose_at(p + part.offset);
+                let pose = part.pose(p);
                 let d = match query::contact(&pose, part.shape.as_ref(), &body.pose, body.solid.as_ref(), 1e6) {
                     Ok(Some(c)) => c.dist as f64 - CONTACT_TOLERANCE_M,
                     _ => continue,
@@ -192,10 +192,63 @@ impl World {
 }
 
 fn part_too_close(part: &Part, p: Vector3<f64>, body: &Body, clearance_m: f64) -> bool {
-    let pose = pose_at(p + part.offset);
+    let pose = part.pose(p);
     match query::contact(&pose, part.shape.as_ref(), &body.pose, body.solid.as_ref(), clearance_m as f32) {
         Ok(Some(c)) => (c.dist as f64) < clearance_m,
         Ok(None) => false,
         Err(_) => true,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    fn yard() -> (Scenario, World) {
+        let s = Scenario::builtin();
+        let w = World::new(&s);
+        (s, w)
+    }
+
+    #[test]
+    fn ugv_cannot_cross_the_pipeline_but_touching_it_is_allowed() {
+        let (_, w) = yard();
+        let ugv = w.robot(RobotKind::Ugv).unwrap();
+        let (a, b) = (Vector3::new(3.0, 3.0, 0.0), Vector3::new(26.5, 3.0, 0.0));
+        assert!(w.point_valid(ugv, a, 0.0) && w.point_valid(ugv, b, 0.0));
+        assert!(!w.segment_valid(ugv, a, b, 0.0), "the pipeline blocks the straight way");
+        assert_eq!(w.collision_at(ugv, Vector3::new(14.5, 3.0, 0.0), 0.0), Some("pipeline"));
+        // Its face is at x = 14.7: a UGV of radius 0.4 may stand with its centre at 14.3.
+        assert!(w.segment_valid(ugv, a, Vector3::new(14.3, 3.0, 0.0), 0.0));
+        assert!(!w.segment_valid(ugv, a, Vector3::new(14.31, 3.0, 0.0), 0.0));
+        assert!(!w.segment_valid(ugv, Vector3::new(14.2, 3.0, 0.0), Vector3::new(15.8, 3.0, 0.0), 0.0));
+    }
+
+    #[test]
+    fn uav_flies_over_the_pipeline_and_clearance_counts() {
+        let (_, w) = yard();
+        let uav = w.robot(RobotKind::Uav).unwrap();
+        let (a, b) = (Vector3::new(13.0, 3.0, 1.4), Vector3::new(17.0, 3.0, 1.4));
+        assert!(w.segment_valid(uav, a, b, 0.0));
+        assert!(!w.segment_valid(uav, a, b, 0.5));
+        assert!(!w.segment_valid(uav, Vector3::new(13.0, 3.0, 1.0), Vector3::new(17.0, 3.0, 1.0), 0.0));
+        // Out of reach: below its radius above the floor.
+        assert!(!w.point_valid(uav, Vector3::new(3.0, 5.5, 0.0), 0.0));
+        let (d, name) = w.clearance(uav, Vector3::new(15.0, 3.0, 2.0)).unwrap();
+        assert_eq!(name, "pipeline");
+        assert!((d - (2.0 - 0.8 - 0.5)).abs() < 1e-3, "{d}");
+    }
+
+    #[test]
+    fn carried_ugv_hangs_below_the_uav() {
+        let (_, w) = yard();
+        let carry = w.robot(RobotKind::UavCarryingUgv).unwrap();
+        let (lo, hi) = carry.body_box();
+        assert!((lo.z + 0.85).abs() < 1e-12 && (hi.z - 0.5).abs() < 1e-12);
+        // Over the pipeline the UGV's bottom (0.85 m below) must clear its top at 0.8 m.
+        assert!(!w.point_valid(carry, Vector3::new(15.0, 3.0, 1.6), 0.0));
+        assert!(w.point_valid(carry, Vector3::new(15.0, 3.0, 1.7), 0.0));
+        assert!(!w.segment_valid(carry, Vector3::new(14.2, 3.0, 0.85), Vector3::new(15.8, 3.0, 0.85), 0.0));
     }
 }

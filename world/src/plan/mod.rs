@@ -177,6 +177,7 @@ fn disc_problem(world: &World, robot: &Robot, problem: &Problem, clearance_m: f6
     DiscProblem {
         footprints: world.obstacle_shapes().map(|(_, s)| Footprint::of(s)).collect(),
         radius: robot.horizontal_radius() + clearance_m + PLAN_MARGIN_M,
+        endpoint_slack: PLAN_MARGIN_M,
         lo: v2(problem.lo),
         hi: v2(problem.hi),
         start: v2(problem.start),
@@ -185,11 +186,12 @@ fn disc_problem(world: &World, robot: &Robot, problem: &Problem, clearance_m: f6
     }
 }
 
-/// Obstacles' boxes grown by the robot's body box: supersets of the true
-/// configuration-space obstacles.
+/// Obstacles' boxes grown by the robot's body box and the clearance: supersets
+/// of the true configuration-space obstacles (the graph keeps its nodes a
+/// millimetre outside them).
 fn grown_boxes(world: &World, robot: &Robot, clearance_m: f64) -> Vec<Aabb3> {
     let (body_lo, body_hi) = robot.body_box();
-    let m = Vector3::repeat(clearance_m + PLAN_MARGIN_M);
+    let m = Vector3::repeat(clearance_m);
     world
         .obstacle_shapes()
         .map(|(_, s)| {

@@ -11,7 +11,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::problem::{path_length, Problem, Validity};
-use super::simplify::shorten;
+use super::simplify::shorten_until;
 use super::status::PlannerStatus;
 use super::termination::{Termination, Tracker};
 
@@ -194,7 +194,7 @@ pub fn rrt_star(problem: &Problem, validity: &dyn Validity, termination: &Termin
         if goal_cost < best_len - 1e-9 || goal_cost < snapshot_raw_cost * 0.99 {
             snapshot_raw_cost = goal_cost;
             let raw = tree.path_to(goal_node.unwrap_or(0));
-            let short = if config.simplify { shorten(&raw, validity, 1) } else { raw };
+            let short = if config.simplify { shorten_until(&raw, validity, 1, termination.deadline()) } else { raw };
             let len = path_length(&short);
             if len < best_len {
                 best_len = len;

@@ -2,6 +2,8 @@
 //! each bend toward the midpoint of its neighbours while the motions stay valid.
 //! Both steps only ever shorten the path and are deterministic.
 
+use std::time::Instant;
+
 use nalgebra::Vector3;
 
 use super::problem::{path_length, Validity};
@@ -61,6 +63,12 @@ fn pull_sweep(path: &mut [Vector3<f64>], validity: &dyn Validity) -> f64 {
 /// Shortens a valid path: shortcuts, then `rounds` of subdivision and midpoint pulls,
 /// then shortcuts again. The result is valid and never longer than the input.
 pub fn shorten(path: &[Vector3<f64>], validity: &dyn Validity, rounds: usize) -> Vec<Vector3<f64>> {
+    shorten_until(path, validity, rounds, None)
+}
+
+/// [`shorten`], stopping its pulls at `deadline` (so a planner keeps to its budget).
+pub(crate) fn shorten_until(path: &[Vector3<f64>], validity: &dyn Validity, rounds: usize, deadline: Option<Instant>) -> Vec<Vector3<f64>> {
+    let late = || deadline.is_some_and(|d| Instant::now() >= d);
     let mut best = shortcut(path, validity);
     if best.len() < 3 {
         return best;
@@ -71,7 +79,7 @@ pub fn shorten(path: &[Vector3<f64>], validity: &dyn Validity, rounds: usize) ->
         let pieces = (work.len() * 2).min(32);
         work = subdivide(&work, len / pieces as f64);
         for _ in 0..24 {
-            if pull_sweep(&mut work, validity) < 1e-7 * len {
+            if pull_sweep(&mut work, validity) < 1e-7 * len || late() {
                 break;
             }
         }
@@ -79,7 +87,7 @@ pub fn shorten(path: &[Vector3<f64>], validity: &dyn Validity, rounds: usize) ->
         if path_length(&work) < path_length(&best) {
             best = work.clone();
         }
-        if work.len() < 3 {
+        if work.len() < 3 || late() {
             break;
         }
     }

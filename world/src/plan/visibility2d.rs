@@ -28,6 +28,9 @@ pub(crate) struct DiscProblem {
     pub(crate) footprints: Vec<Footprint>,
     /// Distance the robot's centre keeps from every footprint.
     pub(crate) radius: f64,
+    /// The start and goal may be this much closer than `radius` (the caller's
+    /// margin over the true clearance), so a point the world accepts is accepted.
+    pub(crate) endpoint_slack: f64,
     /// The box the centre must stay in.
     pub(crate) lo: P2,
     pub(crate) hi: P2,
@@ -64,6 +67,10 @@ impl DiscProblem {
 
     fn point_free(&self, p: P2) -> bool {
         self.in_box(p) && self.footprints.iter().all(|f| f.point_distance(p) >= self.radius - EPS)
+    }
+
+    fn endpoint_free(&self, p: P2) -> bool {
+        self.in_box(p) && self.footprints.iter().all(|f| f.point_distance(p) >= self.radius - self.endpoint_slack - EPS)
     }
 
     fn segment_free(&self, a: P2, b: P2, skip: Option<usize>) -> bool {
@@ -116,10 +123,10 @@ impl DiscProblem {
 
     /// Solves the problem exactly (up to the arcs' output pieces).
     pub(crate) fn solve(&self) -> PlannerStatus {
-        if !self.point_free(self.start) {
+        if !self.endpoint_free(self.start) {
             return PlannerStatus::InvalidStart;
         }
-        if !self.point_free(self.goal) {
+        if !self.endpoint_free(self.goal) {
             return PlannerStatus::InvalidGoal;
         }
         let to3 = |p: P2| Vector3::new(p.x, p.y, self.z);
