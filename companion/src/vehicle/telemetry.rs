@@ -22,7 +22,7 @@ pub enum LinkState {
 }
 
 /// The autopilot, as found from its heartbeat.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AutopilotInfo {
     pub system_id: u8,
     pub component_id: u8,
@@ -91,7 +91,7 @@ pub struct Battery {
 }
 
 /// A STATUSTEXT, reassembled if it came in chunks.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct StatusText {
     pub severity: MavSeverity,
     pub text: String,
