@@ -1,0 +1,14 @@
+#![no_main]
+//! The classic textual parser must never panic, whatever the bytes.
+
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    if let Ok(src) = std::str::from_utf8(data) {
+        if let Ok(tree) = taems::format::parse_textual("fuzz.taems", src) {
+            // Whatever parses must write and re-read.
+            let again = taems::format::parse_toml("fuzz.toml", &taems::format::to_toml(&tree));
+            assert!(again.is_ok(), "{again:?}");
+        }
+    }
+});
