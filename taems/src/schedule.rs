@@ -121,6 +121,21 @@ impl Plan {
                 }
             }
         }
+        // One precedence per ordered pair, with the largest lag: commitments are keyed by
+        // the pair, so two would disagree about the promised time.
+        let mut merged: Vec<Precedence> = Vec::with_capacity(precedences.len());
+        let mut at: HashMap<(NodeId, NodeId), usize> = HashMap::new();
+        for p in precedences {
+            match at.get(&(p.from, p.to)) {
+                Some(&i) if merged[i].lag_s >= p.lag_s => {}
+                Some(&i) => merged[i] = p,
+                None => {
+                    at.insert((p.from, p.to), merged.len());
+                    merged.push(p);
+                }
+            }
+        }
+        let precedences = merged;
         let dfs: Vec<NodeId> = tree.methods_in_order().into_iter().filter(|m| in_plan[m.0]).collect();
         let order = topological(tree, &dfs, &precedences)?;
         let ctx = InPlan(&in_plan);
