@@ -4,3 +4,4 @@ pub mod link;
 pub mod primitives;
 pub mod tlog;
 pub mod vehicle;
+pub mod coordination;

@@ -26,3 +26,5 @@ pub fn python() -> PathBuf {
 }
 
 pub mod companion_support;
+
+pub mod coordination;
