@@ -66,7 +66,8 @@ fn rect_distance(p: Vector3<f64>, min: Vector3<f64>, max: Vector3<f64>) -> f64 {
 /// Re-checks a path every centimetre with exact f64 point distances: `None` if it
 /// is clear and in bounds, else what is wrong.
 pub fn dense_recheck(f: &Field, kind: RobotKind, waypoints: &[Vector3<f64>], clearance_m: f64) -> Option<String> {
-    const SLACK_M: f64 = 3e-4;
+    // parry3d works in f32: its contacts are good to about half a millimetre.
+    const SLACK_M: f64 = 1e-3;
     let r = if kind == RobotKind::Ugv { UGV_RADIUS } else { UAV_RADIUS };
     for w in waypoints.windows(2) {
         let n = ((w[1] - w[0]).norm() / 0.01).ceil().max(1.0) as usize;

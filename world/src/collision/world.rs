@@ -6,10 +6,11 @@ use nalgebra::Vector3;
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::partitioning::{Bvh, BvhBuildStrategy};
 use parry3d::query::{self, ShapeCastOptions};
+use parry3d::math::Pose;
 use parry3d::shape::{Cuboid, Cylinder, SharedShape};
 
 use super::convert::{aabb, pose_along, pose_at, to_parry};
-use super::robot::{Part, Robot, RobotError, RobotKind};
+use super::robot::{Part, Robot, RobotError, RobotKind, Solid};
 use crate::scenario::{Bounds, Obstacle, Scenario, Shape};
 
 /// Obstacles are modelled this much smaller than their solids, so a body that
@@ -21,7 +22,11 @@ struct Body {
     name: String,
     shape: Shape,
     solid: SharedShape,
-    pose: parry3d::math::Pose,
+    pose: Pose,
+    /// The solid extruded through the whole height of the bounds: what a ground
+    /// robot's column meets is its distance to this, a point query.
+    footprint: SharedShape,
+    footprint_pose: Pose,
     lo: Vector3<f64>,
     hi: Vector3<f64>,
 }
@@ -82,7 +87,8 @@ impl World {
                         (SharedShape::new(cyl), pose_along((from + to) / 2.0, to - from))
                     }
                 };
-                Body { name: o.name.clone(), shape: o.shape, solid, pose, lo, hi }
+                let (footprint, footprint_pose) = extruded(&o.shape, &bounds);
+                Body { name: o.name.clone(), shape: o.shape, solid, pose, footprint, footprint_pose, lo, hi }
             })
             .collect();
         let leaves: Vec<Aabb> = bodies.iter().map(|b| aabb(b.lo, b.hi)).collect();
@@ -124,7 +130,7 @@ impl World {
         self.candidates(p + lo - Vector3::repeat(c), p + hi + Vector3::repeat(c))
             .into_iter()
             .map(|i| &self.bodies[i])
-            .find(|body| robot.parts().iter().any(|part| part_too_close(part, p, body, c)))
+            .find(|body| robot.parts().iter().any(|part| part_too_close(robot, part, p, body, c)))
             .map(|body| body.name.as_str())
     }
 
@@ -149,12 +155,23 @@ impl World {
         let motion = to_parry(b - a);
         for body in self.candidates(sweep_lo, sweep_hi).into_iter().map(|i| &self.bodies[i]) {
             for part in robot.parts() {
-                let start = part.pose(a);
-                let cast = query::cast_shapes(&start, motion, part.shape.as_ref(), &body.pose, parry3d::math::Vector::ZERO, body.solid.as_ref(), options);
-                match cast {
-                    Ok(None) => {}
-                    // An impact, or a pair parry cannot cast: refuse the motion.
-                    Ok(Some(_)) | Err(_) => return false,
+                let clear = match part.solid {
+                    // The distance from a moving point to a convex solid is convex in
+                    // time, so its minimum along the segment is found exactly.
+                    Solid::Ball { radius } => sweep_clear(a + part.offset, b + part.offset, radius + c, |p| body.solid.distance_to_point(&body.pose, to_parry(p), true) as f64),
+                    Solid::Column { radius, .. } if robot.kind().is_ground() => {
+                        sweep_clear(a, b, radius + c, |p| body.footprint.distance_to_point(&body.footprint_pose, to_parry(p), true) as f64)
+                    }
+                    // A hanging cylinder: parry's shape cast.
+                    Solid::Column { .. } => {
+                        let start = part.pose(a);
+                        let cast = query::cast_shapes(&start, motion, part.shape.as_ref(), &body.pose, parry3d::math::Vector::ZERO, body.solid.as_ref(), options);
+                        // An impact, or a pair parry cannot cast, refuses the motion.
+                        matches!(cast, Ok(None))
+                    }
+                };
+                if !clear {
+                    return false;
                 }
             }
         }
@@ -191,7 +208,14 @@ impl World {
     }
 }
 
-fn part_too_close(part: &Part, p: Vector3<f64>, body: &Body, clearance_m: f64) -> bool {
+fn part_too_close(robot: &Robot, part: &Part, p: Vector3<f64>, body: &Body, clearance_m: f64) -> bool {
+    match part.solid {
+        Solid::Ball { radius } => return (body.solid.distance_to_point(&body.pose, to_parry(p + part.offset), true) as f64) < radius + clearance_m,
+        Solid::Column { radius, .. } if robot.kind().is_ground() => {
+            return (body.footprint.distance_to_point(&body.footprint_pose, to_parry(p), true) as f64) < radius + clearance_m;
+        }
+        Solid::Column { .. } => {}
+    }
     let pose = part.pose(p);
     match query::contact(&pose, part.shape.as_ref(), &body.pose, body.solid.as_ref(), clearance_m as f32) {
         Ok(Some(c)) => (c.dist as f64) < clearance_m,
@@ -204,6 +228,7 @@ fn part_too_close(part: &Part, p: Vector3<f64>, body: &Body, clearance_m: f64) -
 mod tests {
     use super::*;
     use crate::scenario::Scenario;
+    use crate::Robot;
 
     fn yard() -> (Scenario, World) {
         let s = Scenario::builtin();
@@ -241,6 +266,24 @@ mod tests {
     }
 
     #[test]
+    fn a_ball_skimming_a_box_top_is_caught() {
+        // Regression: a shape cast let a ball slide through a box level with its top face.
+        let bounds = Bounds { min: Vector3::zeros(), max: Vector3::new(20.0, 20.0, 6.0) };
+        let obstacles = [Obstacle { name: "low".into(), shape: Shape::Box { min: Vector3::new(9.0, 0.0, 0.0), max: Vector3::new(11.0, 20.0, 1.0) } }];
+        let w = World::from_obstacles(bounds, &obstacles);
+        let ball = Robot::uav(0.4, &bounds);
+        let (a, b) = (Vector3::new(8.4837, 9.9515, 0.99778), Vector3::new(12.1536, 10.0145, 0.99726));
+        assert!(w.point_valid(&ball, a, 0.0) && w.point_valid(&ball, b, 0.0));
+        assert!(!w.segment_valid(&ball, a, b, 0.0));
+        assert!(w.segment_valid(&ball, Vector3::new(8.0, 10.0, 1.41), Vector3::new(12.0, 10.0, 1.41), 0.0));
+        assert!(!w.segment_valid(&ball, Vector3::new(8.0, 10.0, 1.39), Vector3::new(12.0, 10.0, 1.39), 0.0));
+        let column = Robot::ugv(0.4, &bounds);
+        assert!(!w.segment_valid(&column, Vector3::new(8.0, 10.0, 0.0), Vector3::new(12.0, 10.1, 0.0), 0.0));
+        assert!(w.segment_valid(&column, Vector3::new(8.0, 20.0 - 0.4, 0.0), Vector3::new(8.59, 19.6, 0.0), 0.0));
+        assert!(!w.segment_valid(&column, Vector3::new(8.0, 19.6, 0.0), Vector3::new(8.61, 19.6, 0.0), 0.0));
+    }
+
+    #[test]
     fn carried_ugv_hangs_below_the_uav() {
         let (_, w) = yard();
         let carry = w.robot(RobotKind::UavCarryingUgv).unwrap();
@@ -250,5 +293,74 @@ mod tests {
         assert!(!w.point_valid(carry, Vector3::new(15.0, 3.0, 1.6), 0.0));
         assert!(w.point_valid(carry, Vector3::new(15.0, 3.0, 1.7), 0.0));
         assert!(!w.segment_valid(carry, Vector3::new(14.2, 3.0, 0.85), Vector3::new(15.8, 3.0, 0.85), 0.0));
+    }
+}
+
+/// Whether `distance(p)` stays at least `needed` for every `p` on the segment `a`–`b`,
+/// for a `distance` convex along the segment (golden-section search for its minimum).
+fn sweep_clear(a: Vector3<f64>, b: Vector3<f64>, needed: f64, distance: impl Fn(Vector3<f64>) -> f64) -> bool {
+    let length = (b - a).norm();
+    let at = |t: f64| a + (b - a) * t;
+    let (da, db) = (distance(a), distance(b));
+    if da < needed || db < needed {
+        return false;
+    }
+    // Moving `length` changes the distance by at most `length`.
+    if da.min(db) - length >= needed {
+        return true;
+    }
+    let ratio = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut lo, mut hi) = (0.0, 1.0);
+    let (mut x1, mut x2) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
+    let (mut f1, mut f2) = (distance(at(x1)), distance(at(x2)));
+    while (hi - lo) * length > 1e-7 {
+        if f1.min(f2) < needed {
+            return false;
+        }
+        if f1 < f2 {
+            hi = x2;
+            (x2, f2) = (x1, f1);
+            x1 = hi - ratio * (hi - lo);
+            f1 = distance(at(x1));
+        } else {
+            lo = x1;
+            (x1, f1) = (x2, f2);
+            x2 = lo + ratio * (hi - lo);
+            f2 = distance(at(x2));
+        }
+    }
+    f1.min(f2) >= needed
+}
+
+/// A solid extruded through the bounds' whole height (a superset of the solid's
+/// footprint prism), placed as parry wants it.
+fn extruded(shape: &Shape, bounds: &Bounds) -> (SharedShape, Pose) {
+    let (z0, z1) = (bounds.min.z - 1.0, bounds.max.z + 1.0);
+    let zc = (z0 + z1) / 2.0;
+    let half_z = (z1 - z0) / 2.0;
+    let t = CONTACT_TOLERANCE_M;
+    match *shape {
+        Shape::Box { min, max } => {
+            let half = Vector3::new((max.x - min.x) / 2.0 - t, (max.y - min.y) / 2.0 - t, half_z).map(|h| h.max(t / 2.0));
+            let centre = Vector3::new((min.x + max.x) / 2.0, (min.y + max.y) / 2.0, zc);
+            (SharedShape::new(Cuboid::new(to_parry(half))), pose_at(centre))
+        }
+        Shape::Cylinder { from, to, radius } => {
+            let d = to - from;
+            let dxy = nalgebra::Vector2::new(d.x, d.y);
+            if dxy.norm() < 1e-9 {
+                let c = Vector3::new(from.x, from.y, zc);
+                (SharedShape::new(Cylinder::new(half_z as f32, (radius - t) as f32)), pose_along(c, Vector3::z()))
+            } else {
+                // The footprint of a cylinder with a horizontal component: the box around
+                // its axis's shadow, as wide as the cylinder (exact for horizontal axes).
+                let along = dxy.norm() / 2.0 + radius * (d.z.abs() / d.norm());
+                let half = Vector3::new(along - t, radius - t, half_z);
+                let mid = (from + to) / 2.0;
+                let yaw = dxy.y.atan2(dxy.x) as f32;
+                let rotation = parry3d::math::Rotation::from_rotation_z(yaw);
+                (SharedShape::new(Cuboid::new(to_parry(half))), Pose::from_parts(to_parry(Vector3::new(mid.x, mid.y, zc)), rotation))
+            }
+        }
     }
 }

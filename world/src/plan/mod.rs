@@ -34,9 +34,10 @@ use visibility3d::Aabb3;
 /// default: exact on the floor, near-exact in 3D.
 pub const PLANNERS: &[&str] = &["visibility", "rrt_star", "informed_rrt_star"];
 
-/// The planners plan this much farther from obstacles than asked, so their
-/// paths pass the collision model's own check with room for rounding.
-pub const PLAN_MARGIN_M: f64 = 5e-4;
+/// The exact planners plan this much farther from obstacles than asked, so
+/// their paths pass the collision model's own check: parry3d computes in
+/// `f32`, and its contacts come out to about half a millimetre.
+pub const PLAN_MARGIN_M: f64 = 2e-3;
 
 /// How to plan.
 #[derive(Debug, Clone, PartialEq)]

@@ -60,8 +60,32 @@ fn pull_sweep(path: &mut [Vector3<f64>], validity: &dyn Validity) -> f64 {
     gained
 }
 
-/// Shortens a valid path: shortcuts, then `rounds` of subdivision and midpoint pulls,
-/// then shortcuts again. The result is valid and never longer than the input.
+/// One pattern-search sweep: each bend tries short moves along ±x, ±y, ±z (so it
+/// can slide along an edge or face where the pull toward its neighbours is blocked).
+fn pattern_sweep(path: &mut [Vector3<f64>], validity: &dyn Validity, step_m: f64) -> f64 {
+    let mut gained = 0.0;
+    for i in 1..path.len().saturating_sub(1) {
+        let (a, b) = (path[i - 1], path[i + 1]);
+        for axis in 0..3 {
+            for sign in [1.0, -1.0] {
+                let p = path[i];
+                let mut q = p;
+                q[axis] += sign * step_m;
+                let before = (p - a).norm() + (b - p).norm();
+                let after = (q - a).norm() + (b - q).norm();
+                if after < before - 1e-12 && validity.motion_valid(a, q) && validity.motion_valid(q, b) {
+                    path[i] = q;
+                    gained += before - after;
+                }
+            }
+        }
+    }
+    gained
+}
+
+/// Shortens a valid path: shortcuts, then `rounds` of subdivision and midpoint pulls
+/// (from the second round on also pattern moves), then shortcuts again. The result
+/// is valid and never longer than the input.
 pub fn shorten(path: &[Vector3<f64>], validity: &dyn Validity, rounds: usize) -> Vec<Vector3<f64>> {
     shorten_until(path, validity, rounds, None)
 }
@@ -74,13 +98,25 @@ pub(crate) fn shorten_until(path: &[Vector3<f64>], validity: &dyn Validity, roun
         return best;
     }
     let mut work = best.clone();
-    for _ in 0..rounds {
+    for round in 0..rounds {
         let len = path_length(&work);
         let pieces = (work.len() * 2).min(32);
         work = subdivide(&work, len / pieces as f64);
         for _ in 0..24 {
             if pull_sweep(&mut work, validity) < 1e-7 * len || late() {
                 break;
+            }
+        }
+        if round > 0 {
+            let mut step = len / 40.0;
+            while step > 1e-4 && !late() {
+                for _ in 0..4 {
+                    let gained = pattern_sweep(&mut work, validity, step) + pull_sweep(&mut work, validity);
+                    if gained < 1e-9 * len {
+                        break;
+                    }
+                }
+                step /= 2.0;
             }
         }
         work = shortcut(&work, validity);
