@@ -1,0 +1,93 @@
+//! `companion demo`: the main job. The SITL and one companion per vehicle as
+//! separate processes over loopback MAVLink; they coordinate, fly the plan, and
+//! the demo writes the summary and the plots.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+use world::scenario::Override;
+use world::Scenario;
+
+use crate::mission::{self, demo, plan};
+
+/// `companion demo` arguments.
+#[derive(Debug, Clone, Args)]
+pub struct DemoArgs {
+    /// Scenario file (default: the built-in valve_yard).
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Override a scenario key, e.g. --set uav.energy_per_m_carrying=20 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<Override>,
+    /// Folder for summary.json, the plots (trajectories.svg, map.svg, schedule.svg),
+    /// one .tlog per vehicle and the logs.
+    #[arg(long, value_name = "DIR", default_value = "demo-out")]
+    pub out: PathBuf,
+    /// Simulated seconds per wall second.
+    #[arg(long, value_name = "N", default_value_t = 10.0)]
+    pub speedup: f64,
+    /// The SITL's first vehicle port (vehicle i on BASE + 10 i).
+    #[arg(long, value_name = "PORT", default_value_t = 5760)]
+    pub base_port: u16,
+    /// The first companion's coordination port (companion i on PORT + i).
+    #[arg(long, value_name = "PORT", default_value_t = 14600)]
+    pub coord_port: u16,
+    /// Give up after this many wall seconds.
+    #[arg(long, value_name = "S", default_value_t = 600.0)]
+    pub timeout: f64,
+    /// The sitl binary (default: the one beside this program).
+    #[arg(long, value_name = "FILE")]
+    pub sitl: Option<PathBuf>,
+}
+
+/// Entry point of `companion demo`: 0 when the valve was turned without a
+/// collision, 2 on bad input (nothing is written then), 1 otherwise.
+pub fn main(args: DemoArgs) -> ExitCode {
+    super::init_tracing();
+    let prepared = (|| -> Result<_, mission::MissionError> {
+        let scenario = Scenario::load_or_builtin(args.scenario.as_deref(), &args.overrides)?;
+        let tree = mission::load_mission(None)?;
+        let criteria = mission::load_criteria(None)?;
+        let p = plan::plan(&scenario, &tree, &criteria, &plan::default_plan_options())?;
+        Ok((scenario, p))
+    })();
+    let (scenario, p) = match prepared {
+        Ok(x) => x,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if !(args.speedup > 0.0 && args.speedup.is_finite()) {
+        eprintln!("error: --speedup must be a positive number");
+        return ExitCode::from(2);
+    }
+    println!("plan: {} (planned cost {:.1}, {:.1} s)", plan::describe_alternative(&p.report.alternative), p.report.cost, p.report.duration);
+    let cfg = demo::DemoConfig {
+        scenario: args.scenario.clone(),
+        overrides: args.overrides.clone(),
+        out: args.out.clone(),
+        speedup: args.speedup,
+        base_port: args.base_port,
+        coord_port: args.coord_port,
+        timeout_s: args.timeout,
+        sitl: args.sitl.clone(),
+    };
+    match demo::run_demo(&cfg, &scenario, &p) {
+        Ok(s) => {
+            println!("chosen plan: {}", plan::describe_alternative(&s.alternative));
+            println!("planned cost {:.1}; measured energy {}", s.planned_cost, s.measured_energy.iter().map(|(v, e)| format!("{v} {e:.1}")).collect::<Vec<_>>().join(", "));
+            let measured: f64 = s.measured_energy.values().sum();
+            println!("planned vs measured energy: {:.1} vs {:.1} ({:+.1}%)", s.planned_cost, measured, 100.0 * (measured - s.planned_cost) / s.planned_cost.max(1e-9));
+            println!("mission time {:.1} s (planned {:.1} s), wall {:.1} s", s.mission_time_s, s.planned_duration_s, s.wall_time_s);
+            println!("valve turned: {} ({:.0} deg); collisions: {}", if s.valve_turned { "yes" } else { "NO" }, s.valve_deg, s.collisions);
+            println!("wrote {}", args.out.display());
+            if s.valve_turned && s.collisions == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE }
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

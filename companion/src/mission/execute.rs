@@ -1,0 +1,183 @@
+//! Runs one method of the valve mission on the vehicle: its behaviour becomes a
+//! short sequence of behaviour primitives, planned from where the vehicle is now.
+
+use nalgebra::Vector3;
+use world::collision::RobotKind;
+use world::{plan_path, PlanOptions, World};
+
+use super::behaviour::{Behaviour, Coster, CostingError, DriveLeg, UgvAt};
+use super::geometry::MissionGeometry;
+use crate::primitives::{DeckSource, Executor, Primitive, PrimitiveError, Progress};
+
+/// The valve is turned by this much (left), as in the paper.
+pub const TURN_DEGREES: f64 = 90.0;
+/// The carried UGV is flown to this height above its set-down point before the
+/// final vertical descent.
+const SET_DOWN_FROM_M: f64 = 0.3;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ExecuteError {
+    #[error("planning: {0}")]
+    Costing(#[from] CostingError),
+    #[error("planning: {0}")]
+    Plan(#[from] world::PlanError),
+    #[error("{primitive}: {source}")]
+    Primitive {
+        primitive: &'static str,
+        #[source]
+        source: PrimitiveError,
+    },
+    #[error("the vehicle's position is unknown")]
+    NoPosition,
+}
+
+/// What a running method reports: the primitive it is in and its percent.
+pub type ProgressFn<'a> = &'a mut (dyn FnMut(&'static str, &Progress) + Send);
+
+/// Runs behaviours on one vehicle. Positions are converted once, here, between
+/// the planners' reference points (the UAV's centre) and the autopilot's (the
+/// UAV's underside, which rests on the ground or the deck).
+pub struct MethodRunner {
+    pub world: World,
+    pub geometry: MissionGeometry,
+    pub options: PlanOptions,
+    pub executor: Executor,
+    /// Where the UGV's deck top is (for landing on it), if this vehicle is the UAV.
+    pub deck: Option<DeckSource>,
+}
+
+impl MethodRunner {
+    fn centre_offset(&self) -> Vector3<f64> {
+        Vector3::new(0.0, 0.0, self.geometry.uav.radius)
+    }
+
+    /// The UAV's planning reference point from its autopilot position.
+    fn uav_centre(&self, autopilot: Vector3<f64>) -> Vector3<f64> {
+        autopilot + self.centre_offset()
+    }
+
+    /// Autopilot setpoints for a path of UAV centres.
+    fn uav_setpoints(&self, centres: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+        centres.iter().map(|p| p - self.centre_offset()).collect()
+    }
+
+    fn position(&self) -> Result<Vector3<f64>, ExecuteError> {
+        self.executor.vehicle().snapshot().position_m().ok_or(ExecuteError::NoPosition)
+    }
+
+    /// Where the UGV is, for a behaviour that involves it: from the deck source
+    /// when there is one, else where the plan says it stands.
+    fn ugv_floor(&self, at: UgvAt) -> Vector3<f64> {
+        if let Some(deck) = &self.deck {
+            if let Some(top) = *deck.borrow() {
+                return Vector3::new(top.x, top.y, 0.0);
+            }
+        }
+        match at {
+            UgvAt::Start => self.geometry.ugv.start,
+            UgvAt::Goal => self.geometry.ugv_goal,
+        }
+    }
+
+    fn coster(&self) -> Coster<'_> {
+        Coster { world: &self.world, geometry: &self.geometry, options: self.options.clone() }
+    }
+
+    /// The primitives of `behaviour`, planned from the vehicle's current state.
+    pub fn primitives(&self, behaviour: Behaviour) -> Result<Vec<Primitive>, ExecuteError> {
+        use Behaviour::*;
+        let g = &self.geometry;
+        let take_off = |from_centre: Vector3<f64>, to: Vector3<f64>| -> Result<Vec<Primitive>, ExecuteError> {
+            let path = self.coster().take_off_path(from_centre, to)?;
+            // take_off_path starts with a vertical climb when the UAV is on the floor.
+            let climbs = path.len() >= 2 && (path[1].xy() - path[0].xy()).norm() < 1e-9 && path[1].z > path[0].z;
+            if climbs {
+                let altitude_m = path[1].z - g.uav.radius;
+                Ok(vec![Primitive::TakeOff { altitude_m }, Primitive::FlyPath { path: self.uav_setpoints(&path[1..]) }])
+            } else {
+                Ok(vec![Primitive::FlyPath { path: self.uav_setpoints(&path) }])
+            }
+        };
+        Ok(match behaviour {
+            StandStill => vec![],
+            FlyToValve => take_off(self.uav_centre(self.position()?), g.grip_point)?,
+            PositionAboveUgv(at) => take_off(self.uav_centre(self.position()?), g.above_deck(self.ugv_floor(at)))?,
+            LandOnUgv(at) => {
+                let ugv = self.ugv_floor(at);
+                let deck = match &self.deck {
+                    Some(d) => d.clone(),
+                    // No live deck position: land where the plan has the UGV.
+                    None => tokio::sync::watch::channel(Some(ugv + Vector3::new(0.0, 0.0, g.ugv.deck_height_m))).1,
+                };
+                vec![Primitive::LandOnDeck { deck, ugv_radius_m: g.ugv.radius }]
+            }
+            Perch => vec![Primitive::Perch { settle_s: g.uav.manipulation.perch_duration_s }],
+            Carry => {
+                let lift = g.lift.as_ref().ok_or(CostingError::NothingToLift)?;
+                let hop = world::lift::carry_hop(&self.world, lift.pick_up, lift.set_down, &self.options)?.waypoints;
+                let mut path = hop.clone();
+                if let Some(last) = path.last_mut() {
+                    *last += Vector3::new(0.0, 0.0, SET_DOWN_FROM_M);
+                }
+                let robot = self.world.robot(RobotKind::UavCarryingUgv).map_err(world::PlanError::from)?;
+                if !self.world.path_valid(robot, &path, 0.0) {
+                    path = hop;
+                }
+                vec![Primitive::Carry { path: self.uav_setpoints(&path) }]
+            }
+            SetDown => vec![Primitive::SetDownAndRelease { settle_s: g.uav.manipulation.release_duration_s }],
+            // The set-down already opened the gripper; nothing is left to release.
+            Release => vec![],
+            PositionAtValve => {
+                let here = self.uav_centre(self.position()?);
+                let planned = plan_path(&self.world, RobotKind::Uav, here.sup(&g.on_deck(here)), g.grip_point, &self.options)?;
+                let path = self.uav_setpoints(&planned.waypoints);
+                let altitude = path.get(1).map_or(g.grip_point.z, |p| p.z).max(here.z - g.uav.radius + 0.5);
+                vec![Primitive::TakeOffFromDeck { altitude_m: altitude }, Primitive::FlyPath { path }]
+            }
+            GripValve => vec![Primitive::GripValve { grip_point: g.grip_point - self.centre_offset(), settle_s: g.uav.manipulation.grip_duration_s }],
+            TurnValve => vec![Primitive::TurnValve { degrees: TURN_DEGREES, duration_s: g.uav.manipulation.turn_duration_s }],
+            Drive(leg) => {
+                let here = self.position()?;
+                let to = match leg {
+                    DriveLeg::ToGoal | DriveLeg::FromSetDownToGoal => g.ugv_goal,
+                    DriveLeg::ToPickUp => g.lift.as_ref().ok_or(CostingError::NothingToLift)?.pick_up,
+                };
+                let path = plan_path(&self.world, RobotKind::Ugv, Vector3::new(here.x, here.y, 0.0), to, &self.options)?;
+                vec![Primitive::DrivePath { path: path.waypoints }]
+            }
+        })
+    }
+
+    /// Runs `behaviour` to the end, reporting progress.
+    pub async fn run(&self, behaviour: Behaviour, progress: ProgressFn<'_>) -> Result<(), ExecuteError> {
+        for p in self.primitives(behaviour)? {
+            let name = p.name();
+            let handle = self.executor.start(p);
+            let mut rx = handle.progress();
+            let finish = handle.finish();
+            tokio::pin!(finish);
+            loop {
+                tokio::select! {
+                    r = &mut finish => {
+                        r.map_err(|source| ExecuteError::Primitive { primitive: name, source })?;
+                        progress(name, &Progress { percent: 100.0, phase: "done" });
+                        break;
+                    }
+                    changed = rx.changed() => {
+                        if changed.is_ok() {
+                            let p = rx.borrow_and_update().clone();
+                            progress(name, &p);
+                        } else {
+                            // The primitive dropped its progress sender: only its result is left.
+                            let r = (&mut finish).await;
+                            r.map_err(|source| ExecuteError::Primitive { primitive: name, source })?;
+                            break;
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}

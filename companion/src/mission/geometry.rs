@@ -1,0 +1,84 @@
+//! Where the valve mission's motions start and end, from the scenario alone, so
+//! that every agent computes the same points without asking the others.
+//!
+//! Points are the planners' reference points (local ENU): the UAV's centre, the
+//! UGV's footprint centre on the floor.
+
+use nalgebra::Vector3;
+use world::collision::RobotKind;
+use world::lift::{carry_point_over, first_obstacle_on_line, LIFT_STANDOFF_M};
+use world::{PlanError, Scenario, Vehicle, VehicleKind, World};
+
+/// Height above a landing surface at which the UAV hovers before it descends.
+pub const HOVER_ABOVE_M: f64 = 1.0;
+/// Height of the UAV's first climb from the ground before it moves sideways.
+pub const TAKE_OFF_HEIGHT_M: f64 = 1.0;
+
+/// The mission's fixed points.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissionGeometry {
+    pub uav: Vehicle,
+    pub ugv: Vehicle,
+    /// The UAV's centre when it stands on the UGV's deck, relative to the UGV's floor point.
+    pub deck_offset: Vector3<f64>,
+    pub grip_point: Vector3<f64>,
+    pub ugv_goal: Vector3<f64>,
+    /// Where the UGV's straight way to its goal is first blocked, if it is.
+    pub lift: Option<Lift>,
+}
+
+/// The ride-and-lift manoeuvre's points (the paper's rule: in front of the first
+/// obstacle on the UGV's straight way).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lift {
+    pub obstacle: String,
+    /// The UGV's floor point in front of the obstacle, where it is picked up.
+    pub pick_up: Vector3<f64>,
+    /// The UGV's floor point beyond it, where it is set down.
+    pub set_down: Vector3<f64>,
+    /// The UAV's centre over `pick_up` and `set_down` with the UGV's wheels on the floor.
+    pub carry_from: Vector3<f64>,
+    pub carry_to: Vector3<f64>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum GeometryError {
+    #[error("the valve mission needs a {0} in the scenario")]
+    Missing(VehicleKind),
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+}
+
+impl MissionGeometry {
+    pub fn new(scenario: &Scenario, world: &World) -> Result<MissionGeometry, GeometryError> {
+        let uav = scenario.first_of_kind(VehicleKind::Multicopter).ok_or(GeometryError::Missing(VehicleKind::Multicopter))?.clone();
+        let ugv = scenario.first_of_kind(VehicleKind::Ugv).ok_or(GeometryError::Missing(VehicleKind::Ugv))?.clone();
+        let deck_offset = Vector3::new(0.0, 0.0, ugv.deck_height_m + uav.radius);
+        let lift = match first_obstacle_on_line(world, RobotKind::Ugv, ugv.start, scenario.valve.ugv_goal, LIFT_STANDOFF_M)? {
+            None => None,
+            Some(b) => Some(Lift {
+                carry_from: carry_point_over(world, b.front_point)?,
+                carry_to: carry_point_over(world, b.far_point)?,
+                obstacle: b.obstacle,
+                pick_up: b.front_point,
+                set_down: b.far_point,
+            }),
+        };
+        Ok(MissionGeometry { uav, ugv, deck_offset, grip_point: scenario.valve.grip_point, ugv_goal: scenario.valve.ugv_goal, lift })
+    }
+
+    /// The UAV's centre standing on the deck of a UGV whose floor point is `ugv`.
+    pub fn on_deck(&self, ugv: Vector3<f64>) -> Vector3<f64> {
+        Vector3::new(ugv.x, ugv.y, 0.0) + self.deck_offset
+    }
+
+    /// Where the UAV hovers before landing on the deck of a UGV at `ugv`.
+    pub fn above_deck(&self, ugv: Vector3<f64>) -> Vector3<f64> {
+        self.on_deck(ugv) + Vector3::new(0.0, 0.0, HOVER_ABOVE_M)
+    }
+
+    /// The UAV's centre standing on the floor at `p`.
+    pub fn on_floor(&self, p: Vector3<f64>) -> Vector3<f64> {
+        Vector3::new(p.x, p.y, self.uav.radius)
+    }
+}

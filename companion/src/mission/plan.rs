@@ -1,0 +1,185 @@
+//! `companion plan`: the whole coordination among every vehicle's agent, in one
+//! process over an in-memory bus. Each agent has its own evaluator (its own
+//! world and planner), exactly as on the vehicles; nothing is shared but messages.
+
+use std::collections::BTreeMap;
+
+use nalgebra::Vector3;
+use serde::Serialize;
+use taems::dtc::Criteria;
+use taems::gpgp::Evaluator;
+use taems::sim::{BusConfig, RatedAlternative, Report};
+use taems::Tree;
+use world::{PlanOptions, Scenario, World};
+
+use super::behaviour::{Behaviour, Coster};
+use super::evaluate::VehicleEvaluator;
+use super::geometry::MissionGeometry;
+use super::MissionError;
+
+/// Everything `companion plan` prints and `companion demo` draws.
+#[derive(Debug, Clone, Serialize)]
+pub struct MissionPlan {
+    #[serde(flatten)]
+    pub report: Report,
+    /// Each vehicle's planned path for the chosen plan, in schedule order (local ENU).
+    #[serde(skip)]
+    pub paths: BTreeMap<String, Vec<[f64; 3]>>,
+}
+
+/// The planning options the agents use: the default (best) planner, seeded.
+pub fn default_plan_options() -> PlanOptions {
+    PlanOptions::default()
+}
+
+/// One evaluator per agent of `tree`, each from its vehicle of `scenario`, at its start.
+pub fn evaluators(scenario: &Scenario, tree: &Tree, options: &PlanOptions) -> Result<BTreeMap<String, Box<dyn Evaluator>>, MissionError> {
+    let mut out: BTreeMap<String, Box<dyn Evaluator>> = BTreeMap::new();
+    for agent in &tree.agents {
+        let v = scenario.vehicle(agent).ok_or_else(|| no_vehicle(scenario, tree, agent))?;
+        out.insert(agent.clone(), Box::new(evaluator_for(scenario, agent, v.start, options)?));
+    }
+    Ok(out)
+}
+
+/// The evaluator of one vehicle's agent, with the vehicle at `position`.
+pub fn evaluator_for(scenario: &Scenario, agent: &str, position: Vector3<f64>, options: &PlanOptions) -> Result<VehicleEvaluator, MissionError> {
+    let world = World::new(scenario);
+    let geometry = MissionGeometry::new(scenario, &world)?;
+    Ok(VehicleEvaluator::new(agent, world, geometry, options.clone(), position))
+}
+
+fn no_vehicle(scenario: &Scenario, tree: &Tree, agent: &str) -> MissionError {
+    MissionError::NoVehicle {
+        mission: tree.mission.clone(),
+        agent: agent.to_string(),
+        vehicles: scenario.vehicles.iter().map(|v| v.name.as_str()).collect::<Vec<_>>().join(", "),
+    }
+}
+
+/// Coordinates the agents of `tree` in-process and rates every alternative.
+pub fn plan(scenario: &Scenario, tree: &Tree, criteria: &Criteria, options: &PlanOptions) -> Result<MissionPlan, MissionError> {
+    let mut report = taems::sim::coordinate(tree, criteria, evaluators(scenario, tree, options)?, BusConfig::default())
+        .map_err(|e| MissionError::Coordination(e.to_string()))?;
+    let mut evs = evaluators(scenario, tree, options)?;
+    let stats = taems::sim::estimated_stats(tree, &mut evs);
+    let rated: Vec<RatedAlternative> =
+        taems::sim::rate_alternatives(tree, &stats, criteria, 256).map_err(|e| MissionError::Coordination(e.to_string()))?;
+    report.alternatives = Some(rated);
+    let paths = planned_paths(scenario, &report, options)?;
+    Ok(MissionPlan { report, paths })
+}
+
+/// The motions of each vehicle's final schedule, joined into one path per vehicle.
+pub fn planned_paths(scenario: &Scenario, report: &Report, options: &PlanOptions) -> Result<BTreeMap<String, Vec<[f64; 3]>>, MissionError> {
+    let world = World::new(scenario);
+    let geometry = MissionGeometry::new(scenario, &world)?;
+    let coster = Coster { world: &world, geometry: &geometry, options: options.clone() };
+    let mut out = BTreeMap::new();
+    for (agent, entries) in &report.final_ {
+        let Some(v) = scenario.vehicle(agent) else { continue };
+        let mut path: Vec<[f64; 3]> = Vec::new();
+        let mut at = v.start;
+        for e in entries {
+            let Some(b) = Behaviour::of_label(&e.label) else { continue };
+            if let Ok(c) = coster.cost(b, at) {
+                if let Some(m) = c.motion {
+                    path.extend(m.waypoints.iter().map(|p| [p.x, p.y, p.z]));
+                    if let Some(last) = m.waypoints.last() {
+                        at = *last;
+                    }
+                }
+            }
+        }
+        out.insert(agent.clone(), path);
+    }
+    Ok(out)
+}
+
+/// The chosen alternative in words: the children chosen at each OR task.
+pub fn describe_alternative(alternative: &BTreeMap<String, String>) -> String {
+    if alternative.is_empty() {
+        return "(no choice)".into();
+    }
+    alternative.iter().map(|(task, child)| format!("{task} -> {child}")).collect::<Vec<_>>().join(", ")
+}
+
+/// The text form: the chosen plan, every alternative's cost, and each vehicle's
+/// schedules as the paper's (name, start, end) tuples.
+pub fn to_text(plan: &MissionPlan) -> String {
+    let r = &plan.report;
+    let mut s = String::new();
+    s.push_str(&format!(
+        "chosen plan: {}  (cost {:.1}, duration {:.1} s, quality {:.2})\n",
+        describe_alternative(&r.alternative),
+        r.cost,
+        r.duration,
+        r.quality
+    ));
+    if let Some(all) = &r.alternatives {
+        s.push_str("alternatives:\n");
+        for a in all {
+            s.push_str(&format!("  {:<60} cost {:>9.1}  duration {:>7.1} s  quality {:.2}\n", describe_alternative(&a.alternative), a.cost, a.duration, a.quality));
+        }
+    }
+    for (title, schedules) in [("initial", &r.initial), ("final", &r.final_)] {
+        for (agent, entries) in schedules {
+            let tuples: Vec<String> = entries.iter().map(|e| format!("({}, {}, {})", e.name, trim(e.start_s), trim(e.end_s))).collect();
+            s.push_str(&format!("{agent} {title}: {}\n", tuples.join(", ")));
+        }
+    }
+    s
+}
+
+fn trim(x: f64) -> String {
+    let r = (x * 10.0).round() / 10.0;
+    if (r - r.round()).abs() < 1e-9 { format!("{}", r.round() as i64) } else { format!("{r:.1}") }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use world::scenario::Override;
+
+    fn chosen(sets: &[&str]) -> (String, MissionPlan) {
+        let overrides: Vec<Override> = sets.iter().map(|s| s.parse().unwrap()).collect();
+        let scenario = Scenario::load_or_builtin(None, &overrides).unwrap();
+        let tree = super::super::load_mission(None).unwrap();
+        let criteria = super::super::load_criteria(None).unwrap();
+        let plan = plan(&scenario, &tree, &criteria, &default_plan_options()).unwrap();
+        (plan.report.alternative.get("reach_valve").cloned().unwrap_or_default(), plan)
+    }
+
+    #[test]
+    fn the_papers_three_outcomes_follow_the_energy_figures() {
+        let (a, p) = chosen(&[]);
+        assert_eq!(a, "ride_all_the_way", "{}", to_text(&p));
+        let (a, p) = chosen(&["uav.energy_per_m_carrying=20"]);
+        assert_eq!(a, "ride_and_lift", "{}", to_text(&p));
+        let (a, p) = chosen(&["uav.energy_per_m=1"]);
+        assert_eq!(a, "fly_alone", "{}", to_text(&p));
+    }
+
+    #[test]
+    fn every_alternative_is_rated_and_the_chosen_one_is_the_cheapest() {
+        let (_, p) = chosen(&[]);
+        let all = p.report.alternatives.as_ref().unwrap();
+        assert_eq!(all.len(), 3, "{}", to_text(&p));
+        let cheapest = all.iter().map(|a| a.cost).fold(f64::INFINITY, f64::min);
+        assert!((p.report.cost - cheapest).abs() < 1e-6 * cheapest.max(1.0), "{}", to_text(&p));
+        // The ride: about 148 m driven at E_UGV 1 plus the UAV's short hops at E_UAV 15.
+        let ride = all.iter().find(|a| a.alternative.get("reach_valve").map(String::as_str) == Some("ride_all_the_way")).unwrap();
+        assert!(ride.cost > 147.6 && ride.cost < 300.0, "{}", ride.cost);
+        assert!(p.paths["ugv"].len() >= 2);
+    }
+
+    #[test]
+    fn a_scenario_without_the_missions_vehicles_is_refused() {
+        let text = world::scenario::VALVE_YARD_TOML.replace("name = \"ugv\"", "name = \"rover\"");
+        let scenario = Scenario::parse(&text, "t").unwrap();
+        let tree = super::super::load_mission(None).unwrap();
+        let criteria = super::super::load_criteria(None).unwrap();
+        let e = plan(&scenario, &tree, &criteria, &default_plan_options()).unwrap_err().to_string();
+        assert!(e.contains("`ugv`") && e.contains("rover"), "{e}");
+    }
+}
