@@ -28,3 +28,6 @@ pub fn python() -> PathBuf {
 pub mod companion_support;
 
 pub mod coordination;
+
+/// Running the SITL binary and its Python clients.
+pub mod sitl;

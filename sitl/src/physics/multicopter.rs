@@ -2,7 +2,7 @@
 //! paper's controller: position → velocity (PID) → attitude (P) → body rate (P),
 //! with thrust and tilt limits, quadratic drag and ground contact.
 
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 use super::demand::{Demand, Motion, YawDemand};
 use super::pid::Pid;
@@ -191,7 +191,8 @@ impl Multicopter {
         let y_b = body_z_des.cross(&x_heading).normalize();
         let x_b = y_b.cross(&body_z_des);
         let rot = Matrix3::from_columns(&[x_b, y_b, body_z_des]);
-        let q_des = UnitQuaternion::from_matrix(&rot);
+        // The columns are orthonormal by construction: no iterative fit needed.
+        let q_des = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(rot));
         let q_err = self.attitude.inverse() * q_des;
         let err = q_err.scaled_axis();
         let max_yaw = self.params.max_yaw_rate_rad_s;
