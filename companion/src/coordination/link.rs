@@ -84,15 +84,17 @@ pub struct LinkConfig {
 }
 
 impl LinkConfig {
-    /// Defaults for a companion: 1 Hz heartbeat, 3 s peer timeout, 200 ms first retransmission.
+    /// Defaults for a companion: 2 Hz heartbeat, 4 s peer timeout (8 heartbeats: a peer is
+    /// not lost by accident on a link dropping 20 % of its frames, and a vanished one is
+    /// reported within 5 s), 200 ms first retransmission.
     pub fn new(id: PeerId, agent: impl Into<String>, epoch: u32) -> Self {
         Self {
             id,
             agent: agent.into(),
             epoch,
             announce_to: Vec::new(),
-            heartbeat_interval: Duration::from_secs(1),
-            peer_timeout: Duration::from_secs(3),
+            heartbeat_interval: Duration::from_millis(500),
+            peer_timeout: Duration::from_secs(4),
             retransmit_initial: Duration::from_millis(200),
             retransmit_max: Duration::from_secs(1),
             max_retries: 20,
