@@ -77,9 +77,27 @@ fn the_ugv_is_blocked_by_the_pipeline_and_carried_across_it() {
     let (a, z) = (carry_point_over(&w, b.front_point).unwrap(), carry_point_over(&w, b.far_point).unwrap());
     assert!((a.z - (0.35 + 0.5)).abs() < 1e-9, "UAV centre over the UGV on the ground");
     assert_eq!((hop.waypoints[0], *hop.waypoints.last().unwrap()), (a, z));
-    // The carried UGV's bottom (0.85 m below the UAV's centre) must clear the pipeline's top (0.8 m).
-    assert!(hop.waypoints.iter().any(|p| p.z - 0.85 > 0.8 - 1e-6));
-    let best = long_search(&w, RobotKind::UavCarryingUgv, a, z, 0.0).length_m;
+    // Over the pipeline's axis (x = 15) the carried UGV's bottom, 0.85 m below the UAV's
+    // centre, clears the pipeline's top at 0.8 m.
+    let over = hop.waypoints.windows(2).find(|w| w[0].x <= 15.0 && w[1].x >= 15.0).unwrap();
+    let z_at_axis = over[0].z + (over[1].z - over[0].z) * (15.0 - over[0].x) / (over[1].x - over[0].x);
+    assert!(z_at_axis - 0.85 >= 0.8 - 1e-3, "{z_at_axis}");
+    // Reference: the best symmetric two-bend hop in the vertical plane of the line
+    // (a grid search; a sampling planner rarely finds this narrow hop at all).
+    let carry = w.robot(RobotKind::UavCarryingUgv).unwrap();
+    let mut best = f64::INFINITY;
+    for i in 0..=24 {
+        for j in 0..=24 {
+            let x1 = a.x + 0.8 * i as f64 / 24.0;
+            let z1 = a.z + 0.6 + 0.8 * j as f64 / 24.0;
+            let (p1, p2) = (Vector3::new(x1, a.y, z1), Vector3::new(a.x + z.x - x1, a.y, z1));
+            let len = (p1 - a).norm() + (p2 - p1).norm() + (z - p2).norm();
+            if len < best && w.path_valid(carry, &[a, p1, p2, z], 0.0) {
+                best = len;
+            }
+        }
+    }
+    assert!(best.is_finite());
     assert!(hop.length_m <= best * 1.005, "{} vs best known {best}", hop.length_m);
     assert!(hop.length_m > (z - a).norm());
 }

@@ -1,11 +1,12 @@
 //! The obstacles as parry solids in a bounding-volume hierarchy, and the
 //! queries the planners ask of them: is a pose free, is a straight motion free
-//! (continuously, by shape casting), how far is the nearest obstacle.
+//! (continuously: the exact minimum distance along the motion), how far is the
+//! nearest obstacle.
 
 use nalgebra::Vector3;
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::partitioning::{Bvh, BvhBuildStrategy};
-use parry3d::query::{self, ShapeCastOptions};
+use parry3d::query;
 use parry3d::math::Pose;
 use parry3d::shape::{Cuboid, Cylinder, SharedShape};
 
@@ -135,8 +136,8 @@ impl World {
     }
 
     /// Whether `robot` moving in a straight line from `a` to `b` stays within reach and
-    /// at least `clearance_m` from every obstacle, at every instant (shape casting, not
-    /// sampling).
+    /// at least `clearance_m` from every obstacle, at every instant: the exact minimum
+    /// of the (convex) distance along the motion, not samples.
     pub fn segment_valid(&self, robot: &Robot, a: Vector3<f64>, b: Vector3<f64>, clearance_m: f64) -> bool {
         if !self.point_valid(robot, a, clearance_m) || !self.point_valid(robot, b, clearance_m) {
             return false;
@@ -146,13 +147,6 @@ impl World {
         let (lo, hi) = robot.body_box();
         let sweep_lo = a.inf(&b) + lo - Vector3::repeat(c);
         let sweep_hi = a.sup(&b) + hi + Vector3::repeat(c);
-        let options = ShapeCastOptions {
-            max_time_of_impact: 1.0,
-            target_distance: c as f32,
-            stop_at_penetration: false,
-            compute_impact_geometry_on_penetration: false,
-        };
-        let motion = to_parry(b - a);
         for body in self.candidates(sweep_lo, sweep_hi).into_iter().map(|i| &self.bodies[i]) {
             for part in robot.parts() {
                 let clear = match part.solid {
@@ -162,13 +156,12 @@ impl World {
                     Solid::Column { radius, .. } if robot.kind().is_ground() => {
                         sweep_clear(a, b, radius + c, |p| body.footprint.distance_to_point(&body.footprint_pose, to_parry(p), true) as f64)
                     }
-                    // A hanging cylinder: parry's shape cast.
-                    Solid::Column { .. } => {
-                        let start = part.pose(a);
-                        let cast = query::cast_shapes(&start, motion, part.shape.as_ref(), &body.pose, parry3d::math::Vector::ZERO, body.solid.as_ref(), options);
-                        // An impact, or a pair parry cannot cast, refuses the motion.
-                        matches!(cast, Ok(None))
-                    }
+                    // A hanging cylinder: parry's (GJK) distance between the solids,
+                    // again convex along the motion. It is 0 on overlap, and the
+                    // obstacles are shrunk, so a touch still counts as clear.
+                    Solid::Column { .. } => sweep_clear(a, b, c.max(1e-7), |p| {
+                        query::distance(&part.pose(p), part.shape.as_ref(), &body.pose, body.solid.as_ref()).map_or(0.0, |d| d.distance as f64)
+                    }),
                 };
                 if !clear {
                     return false;

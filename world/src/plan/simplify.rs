@@ -26,13 +26,18 @@ pub fn shortcut(path: &[Vector3<f64>], validity: &dyn Validity) -> Vec<Vector3<f
     out
 }
 
-/// Splits every segment longer than `max_len_m` into equal pieces.
-fn subdivide(path: &[Vector3<f64>], max_len_m: f64) -> Vec<Vector3<f64>> {
+/// Splits every segment longer than `max_len_m` into equal pieces (a segment whose
+/// pieces the checker does not all accept, as an inexact one may not, stays whole).
+fn subdivide(path: &[Vector3<f64>], max_len_m: f64, validity: &dyn Validity) -> Vec<Vector3<f64>> {
     let mut out = vec![path[0]];
     for w in path.windows(2) {
         let n = ((w[1] - w[0]).norm() / max_len_m).ceil().max(1.0) as usize;
-        for k in 1..=n {
-            out.push(w[0] + (w[1] - w[0]) * (k as f64 / n as f64));
+        let pieces: Vec<Vector3<f64>> = (1..=n).map(|k| w[0] + (w[1] - w[0]) * (k as f64 / n as f64)).collect();
+        let all_valid = n == 1 || std::iter::once(w[0]).chain(pieces.iter().copied()).collect::<Vec<_>>().windows(2).all(|s| validity.motion_valid(s[0], s[1]));
+        if all_valid {
+            out.extend(pieces);
+        } else {
+            out.push(w[1]);
         }
     }
     out
@@ -101,7 +106,7 @@ pub(crate) fn shorten_until(path: &[Vector3<f64>], validity: &dyn Validity, roun
     for round in 0..rounds {
         let len = path_length(&work);
         let pieces = (work.len() * 2).min(32);
-        work = subdivide(&work, len / pieces as f64);
+        work = subdivide(&work, len / pieces as f64, validity);
         for _ in 0..24 {
             if pull_sweep(&mut work, validity) < 1e-7 * len || late() {
                 break;
@@ -109,8 +114,8 @@ pub(crate) fn shorten_until(path: &[Vector3<f64>], validity: &dyn Validity, roun
         }
         if round > 0 {
             let mut step = len / 40.0;
-            while step > 1e-4 && !late() {
-                for _ in 0..4 {
+            while step > 5e-4 && !late() {
+                for _ in 0..2 {
                     let gained = pattern_sweep(&mut work, validity, step) + pull_sweep(&mut work, validity);
                     if gained < 1e-9 * len {
                         break;

@@ -16,8 +16,9 @@ use super::simplify::shorten;
 use super::status::PlannerStatus;
 
 const EPS: f64 = 1e-9;
-/// Grown boxes are grown by this much more, so graph nodes on their edges are strictly free.
-const NODE_MARGIN_M: f64 = 1e-3;
+/// Graph nodes sit this far outside the grown boxes, so the graph's edges keep
+/// clear by more than the shape casts' few-tenths-of-a-millimetre error.
+const NODE_MARGIN_M: f64 = 5e-3;
 /// Longest gap between graph nodes along a box edge.
 const EDGE_STEP_M: f64 = 1.0;
 /// Most nodes placed along one edge.
@@ -60,7 +61,9 @@ impl Aabb3 {
         true
     }
 
-    fn corners_and_edges(&self) -> Vec<Vector3<f64>> {
+    /// Corners, points along the edges, and on each edge the points level with each of
+    /// `anchors` along it (where a path between anchors would cross it straight).
+    fn corners_and_edges(&self, anchors: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
         let (lo, hi) = (self.lo - Vector3::repeat(NODE_MARGIN_M), self.hi + Vector3::repeat(NODE_MARGIN_M));
         let mut out = Vec::new();
         for axis in 0..3 {
@@ -70,9 +73,11 @@ impl Aabb3 {
             for (cu, cv) in [(lo[u], lo[v]), (lo[u], hi[v]), (hi[u], lo[v]), (hi[u], hi[v])] {
                 // Corners come with axis 0's pieces; other axes add interior points only.
                 let range = if axis == 0 { 0..=pieces } else { 1..=pieces.saturating_sub(1) };
-                for k in range {
+                let levels = range.map(|k| lo[axis] + len * k as f64 / pieces as f64);
+                let anchored = anchors.iter().map(|a| a[axis]).filter(|&c| c > lo[axis] && c < hi[axis]);
+                for level in levels.chain(anchored) {
                     let mut p = Vector3::zeros();
-                    p[axis] = lo[axis] + len * k as f64 / pieces as f64;
+                    p[axis] = level;
                     p[u] = cu;
                     p[v] = cv;
                     out.push(p);
@@ -98,13 +103,22 @@ impl Ord for Queued {
 }
 
 /// The graph's shortest path between `problem.start` and `problem.goal` among `boxes`.
-fn graph_path(problem: &Problem, boxes: &[Aabb3]) -> Option<Vec<Vector3<f64>>> {
+/// Edges are checked against the boxes, except those from a start or goal that lies
+/// inside a box (the boxes over-approximate): those ask `validity`.
+fn graph_path(problem: &Problem, boxes: &[Aabb3], validity: &dyn Validity) -> Option<Vec<Vector3<f64>>> {
     let inside = |p: &Vector3<f64>| (0..3).all(|i| p[i] >= problem.lo[i] - EPS && p[i] <= problem.hi[i] + EPS);
     let mut nodes = vec![problem.start, problem.goal];
     for b in boxes {
-        nodes.extend(b.corners_and_edges().into_iter().filter(|p| inside(p) && !boxes.iter().any(|o| o.strictly_contains(p))));
+        nodes.extend(b.corners_and_edges(&[problem.start, problem.goal]).into_iter().filter(|p| inside(p) && !boxes.iter().any(|o| o.strictly_contains(p))));
     }
-    let free = |a: &Vector3<f64>, b: &Vector3<f64>| !boxes.iter().any(|o| o.blocks(a, b));
+    let buried = [problem.start, problem.goal].map(|p| boxes.iter().any(|o| o.strictly_contains(&p)));
+    let free_between = |u: usize, v: usize, a: &Vector3<f64>, b: &Vector3<f64>| {
+        if (u < 2 && buried[u]) || (v < 2 && buried[v]) {
+            validity.motion_valid(*a, *b)
+        } else {
+            !boxes.iter().any(|o| o.blocks(a, b))
+        }
+    };
     let n = nodes.len();
     let goal = nodes[1];
     let mut g = vec![f64::INFINITY; n];
@@ -133,7 +147,7 @@ fn graph_path(problem: &Problem, boxes: &[Aabb3]) -> Option<Vec<Vector3<f64>>> {
                 continue;
             }
             let ng = g[u] + (nodes[v] - nodes[u]).norm();
-            if ng < g[v] && free(&nodes[u], &nodes[v]) {
+            if ng < g[v] && free_between(u, v, &nodes[u], &nodes[v]) {
                 g[v] = ng;
                 prev[v] = u;
                 heap.push(Queued(ng + (goal - nodes[v]).norm(), v));
@@ -155,7 +169,7 @@ pub(crate) fn visibility_3d(problem: &Problem, validity: &dyn Validity, boxes: &
     if validity.motion_valid(problem.start, problem.goal) {
         return Some(PlannerStatus::Exact(vec![problem.start, problem.goal]));
     }
-    let path = graph_path(problem, boxes)?;
+    let path = graph_path(problem, boxes, validity)?;
     // The boxes are supersets, so this holds unless rounding bit: then let the caller fall back.
     if !path.windows(2).all(|w| validity.motion_valid(w[0], w[1])) {
         return None;
