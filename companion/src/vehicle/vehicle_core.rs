@@ -11,6 +11,8 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use mavlink::MavHeader;
+// REQUEST_DATA_STREAM is deprecated in MAVLink but is what ArduPilot's stream groups answer to.
+#[allow(deprecated)]
 use mavlink::dialects::ardupilotmega::{
     HEARTBEAT_DATA, MavAutopilot, MavCmd, MavDataStream, MavFrame, MavMessage, MavModeFlag, MavParamType, MavState,
     MavType, PARAM_SET_DATA, PositionTargetTypemask, REQUEST_DATA_STREAM_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
@@ -279,6 +281,7 @@ impl VehicleCore {
     }
 
     /// Asks the autopilot for its telemetry streams (legacy groups and per-message intervals).
+    #[allow(deprecated)]
     pub fn request_streams(&mut self, now: Instant) {
         let Ok(target) = self.target() else { return };
         self.streams_requested_at = Some(now);
@@ -532,6 +535,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(deprecated)]
     fn heartbeats_identify_us_and_find_the_autopilot_at_any_component() {
         let t0 = Instant::now();
         let mut core = VehicleCore::new(CoreConfig { system_id: Some(2), ..CoreConfig::default() }, t0);
