@@ -114,8 +114,8 @@ pub(crate) fn shorten_until(path: &[Vector3<f64>], validity: &dyn Validity, roun
         }
         if round > 0 {
             let mut step = len / 40.0;
-            while step > 5e-4 && !late() {
-                for _ in 0..2 {
+            while step > 2e-4 && !late() {
+                for _ in 0..4 {
                     let gained = pattern_sweep(&mut work, validity, step) + pull_sweep(&mut work, validity);
                     if gained < 1e-9 * len {
                         break;
