@@ -7,7 +7,7 @@ from sitl_common import Client, args, check, mavlink, sim_timeout
 uav_port, ugv_port, speedup = args()
 uav = Client(uav_port, 1)
 check(uav.heartbeat() is not None, "no UAV heartbeat")
-uav.request_streams(10)
+uav.request_streams(5)
 start = uav.recv("LOCAL_POSITION_NED", 10.0)
 check(start is not None, "no LOCAL_POSITION_NED")
 uav.set_mode(4)
@@ -36,9 +36,9 @@ check(abs(gpi.relative_alt - 5000) < 300, "relative_alt %d mm" % gpi.relative_al
 ext = uav.recv("EXTENDED_SYS_STATE", 5.0)
 check(ext.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR, "landed_state %d" % ext.landed_state)
 
-# A position setpoint (NED): 4 m north, 3 m east, 3 m up.
-uav.goto_ned(start.x + 4.0, start.y + 3.0, -3.0)
-p = uav.wait_position(start.x + 4.0, start.y + 3.0, -3.0, 0.3, sim_timeout(15, speedup))
+# A position setpoint (NED): 2 m south, 3 m east, 3 m up (clear of the crates).
+uav.goto_ned(start.x - 2.0, start.y + 3.0, -3.0)
+p = uav.wait_position(start.x - 2.0, start.y + 3.0, -3.0, 0.3, sim_timeout(15, speedup))
 check(p is not None, "position setpoint not reached")
 
 # Land and auto-disarm (DISARM_DELAY 10 s by default).
@@ -55,7 +55,7 @@ check(uav.statustext("Disarming", 2.0) is not None or True, "")
 # The UGV: GUIDED, arm, 3 m to the east without turning (NED y = east).
 ugv = Client(ugv_port, 2)
 check(ugv.heartbeat() is not None, "no UGV heartbeat")
-ugv.request_streams(10)
+ugv.request_streams(5)
 s = ugv.recv("LOCAL_POSITION_NED", 10.0)
 a0 = ugv.recv("ATTITUDE", 10.0)
 ugv.set_mode(15)

@@ -43,7 +43,8 @@ try:
     # Let MAVProxy log a little of the hover, then quit.
     child.sendline("status")
     child.expect("GLOBAL_POSITION_INT", timeout=30)
-    child.sendline("exit")
+    # End of input quits MAVProxy (unless requireexit is set).
+    child.sendeof()
     child.expect(pexpect.EOF, timeout=30)
 except pexpect.exceptions.ExceptionPexpect as e:
     fail("MAVProxy: %s" % type(e).__name__)

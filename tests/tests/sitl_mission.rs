@@ -8,7 +8,7 @@ use mission_tests::sitl::{Sitl, run_python, scratch_dir};
 fn sitl_land_ride_perch_lift_release_grip_turn() {
     let dir = scratch_dir("sitl_couplings");
     let summary = dir.join("summary.json");
-    let mut sitl = Sitl::start(16880, 20.0, &["--summary", summary.to_str().unwrap()]);
+    let mut sitl = Sitl::start(16880, 5.0, &["--summary", summary.to_str().unwrap()]);
     run_python("sitl_couplings.py", &sitl, &[], Duration::from_secs(180));
     let status = sitl.terminate(Duration::from_secs(10)).expect("sitl exits on SIGTERM");
     assert!(status.success(), "{status:?}");
@@ -26,7 +26,7 @@ fn sitl_land_ride_perch_lift_release_grip_turn() {
 fn sitl_flying_into_a_wall_crashes() {
     let dir = scratch_dir("sitl_crash");
     let summary = dir.join("summary.json");
-    let mut sitl = Sitl::start(16920, 20.0, &["--summary", summary.to_str().unwrap()]);
+    let mut sitl = Sitl::start(16920, 10.0, &["--summary", summary.to_str().unwrap()]);
     run_python("sitl_crash.py", &sitl, &[], Duration::from_secs(90));
     sitl.terminate(Duration::from_secs(10)).expect("sitl exits on SIGTERM");
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();

@@ -13,7 +13,7 @@ fn sitl_heartbeats_modes_and_stream_rates() {
 
 #[test]
 fn sitl_guided_takeoff_hold_goto_land_and_ugv_sideways() {
-    let sitl = Sitl::start(16800, 20.0, &[]);
+    let sitl = Sitl::start(16800, 5.0, &[]);
     run_python("sitl_flight.py", &sitl, &[], Duration::from_secs(120));
 }
 

@@ -133,7 +133,7 @@ impl Autopilot {
             kin,
             gripper_code: 0.0,
             energy: 0.0,
-            rng: ChaCha8Rng::seed_from_u64(seed ^ ((index as u64 + 1) * 0x9E37_79B9_7F4A_7C15)),
+            rng: ChaCha8Rng::seed_from_u64(seed ^ (index as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15)),
             next_heartbeat_us: 0,
             next_named_us: 0,
             last_valve_deg: 0.0,
