@@ -222,10 +222,11 @@ async fn same_schedules_over_udp_with_20_percent_loss_as_in_memory() {
     let ugv_link = link("ugv", 2, vec![], None).await;
     let relay = LossyRelay::start(0.2, 11, ugv_link.local_addr()).await;
     let uav_link = link("uav", 1, vec![relay.a_side()], None).await;
-    let uav = tokio::spawn(final_schedule(AgentSession::new(agent("uav"), uav_link), true));
-    let ugv = tokio::spawn(final_schedule(AgentSession::new(agent("ugv"), ugv_link), false));
-    let uav_final = uav.await.expect("uav task");
-    let ugv_final = ugv.await.expect("ugv task");
+    // Agents are not Send (their evaluators need not be): drive both from this task.
+    let (uav_final, ugv_final) = tokio::join!(
+        final_schedule(AgentSession::new(agent("uav"), uav_link), true),
+        final_schedule(AgentSession::new(agent("ugv"), ugv_link), false)
+    );
     let (forwarded, dropped) = relay.counts();
     eprintln!("relay forwarded {forwarded}, dropped {dropped}");
     assert!(dropped > 0);

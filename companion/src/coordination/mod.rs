@@ -30,3 +30,6 @@ pub use link::{DEFAULT_COMPONENT_ID, LinkConfig, LinkError, LinkEvent, LinkStats
 pub use payload::CodecError;
 pub use session::{AgentSession, SessionError};
 pub use signing_key::{SigningKeyError, load_signing_key};
+
+#[cfg(test)]
+mod link_tests;
