@@ -7,6 +7,7 @@ argv: UAV_PORT UGV_PORT SPEEDUP WORKDIR"""
 import os
 import subprocess
 import sys
+import time
 
 import pexpect
 
@@ -40,6 +41,10 @@ try:
     gpi = watcher.recv("GLOBAL_POSITION_INT", sim_timeout(20, speedup), lambda g: g.relative_alt > 4800)
     check(gpi is not None, "MAVProxy's takeoff never reached 5 m")
     print("\nreached %.2f m" % (gpi.relative_alt / 1000.0))
+    # Hover a moment so MAVProxy's tlog holds the whole climb.
+    settled = watcher.recv("GLOBAL_POSITION_INT", sim_timeout(10, speedup), lambda g: g.relative_alt > 4950)
+    check(settled is not None, "never settled at 5 m")
+    time.sleep(1.0)
     # Let MAVProxy log a little of the hover, then quit.
     child.sendline("status")
     child.expect("GLOBAL_POSITION_INT", timeout=30)
@@ -63,6 +68,6 @@ check(any("HEARTBEAT" in l for l in lines), "no HEARTBEAT in the tlog dump")
 alts = [l for l in lines if "GLOBAL_POSITION_INT" in l and "relative_alt" in l]
 check(alts, "no GLOBAL_POSITION_INT in the tlog dump")
 best = max(int(l.split("relative_alt : ")[1].split(",")[0]) for l in alts)
-check(best > 4500, "tlog's highest relative_alt %d mm" % best)
+check(best > 4800, "tlog's highest relative_alt %d mm" % best)
 print("tlog: %d lines, highest relative_alt %d mm" % (len(lines), best))
 print("OK")
