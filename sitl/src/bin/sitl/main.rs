@@ -248,11 +248,13 @@ async fn run(cli: Cli) -> Result<()> {
             break;
         }
         // 4. Wait for the next step's wall time, or for input.
-        if cli.lockstep {
+        let next_us = sim.now_us() + STEP_US;
+        let due = started + Duration::from_secs_f64(next_us as f64 * 1e-6 / cli.speedup);
+        if cli.lockstep || due <= Instant::now() {
+            // Behind (or no pacing): let the socket tasks run before stepping on,
+            // or input would starve while the simulation catches up.
             tokio::task::yield_now().await;
         } else {
-            let next_us = sim.now_us() + STEP_US;
-            let due = started + Duration::from_secs_f64(next_us as f64 * 1e-6 / cli.speedup);
             tokio::select! {
                 _ = tokio::time::sleep_until(due.into()) => {}
                 ev = rx.recv() => if let Some(ev) = ev { handle_net(&mut sim, &mut links, ev) },
