@@ -135,7 +135,7 @@ pub(super) async fn land(ctx: &Ctx) -> Result<(), PrimitiveError> {
     let t = first_position(ctx).await?;
     let from_z = position(&t)?.z;
     ctx.vehicle.action().land().await?;
-    wait_landed(ctx, from_z, "landing").await
+    wait_landed(ctx, from_z, "landing").await.map(|_| ())
 }
 
 /// Waits for landed state ON_GROUND (progress from the height lost).
