@@ -22,7 +22,7 @@ use std::time::Duration;
 
 use tokio::sync::{broadcast, mpsc, oneshot, watch};
 
-pub use action::Action;
+pub use action::{Action, ArmPolicy};
 pub use command::{
     Command, CommandConfig, CommandEngine, CommandEvent, CommandOutcome, CommandTarget, CommandToken, Refusal,
 };
