@@ -6,6 +6,9 @@
 //!
 //! Run: `cargo bench -p sitl --bench rtf` (add `-- SIM_SECONDS` to change the length).
 
+// GCS-style stream requests (REQUEST_DATA_STREAM) are deprecated but what tools send.
+#![allow(deprecated)]
+
 use std::time::Instant;
 
 use mavlink::MavHeader;
