@@ -8,6 +8,20 @@
 //! - [`schedule`]: timed per-agent schedules with slack, delays and commitments.
 //! - [`gpgp`]: the coordination [`gpgp::Agent`], a sans-IO state machine.
 //! - [`sim`]: an in-memory bus with a simulated clock and [`sim::coordinate`].
+//!
+//! ```
+//! use std::collections::BTreeMap;
+//! let src = include_str!("../examples/paper_section4.toml");
+//! let tree = taems::format::parse_toml("paper_section4.toml", src).unwrap();
+//! let report = taems::sim::coordinate(
+//!     &tree,
+//!     &taems::dtc::Criteria::default(),
+//!     BTreeMap::new(),
+//!     taems::sim::BusConfig::default(),
+//! )
+//! .unwrap();
+//! assert_eq!(report.duration, 48.0);
+//! ```
 #![warn(missing_docs)]
 
 pub mod distribution;

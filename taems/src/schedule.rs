@@ -137,7 +137,30 @@ impl Plan {
         }
         let precedences = merged;
         let dfs: Vec<NodeId> = tree.methods_in_order().into_iter().filter(|m| in_plan[m.0]).collect();
-        let order = topological(tree, &dfs, &precedences)?;
+        // Soft relationships: on one agent, run a facilitator before what it helps and a
+        // hinderer after what it hurts, whenever the hard constraints allow it.
+        let agent_of = |m: NodeId| stats.get(m).map(|s| s.agent.clone());
+        let mut ordering = precedences.clone();
+        for e in &tree.nles {
+            let (Some(f), Some(t)) = (e.from_node(), e.to_node()) else { continue };
+            let (first, then) = match e.kind {
+                NleKind::Facilitates(_) => (under(f), under(t)),
+                NleKind::Hinders(_) => (under(t), under(f)),
+                _ => continue,
+            };
+            for &a in &first {
+                for &b in &then {
+                    if a == b || agent_of(a) != agent_of(b) {
+                        continue;
+                    }
+                    ordering.push(Precedence { from: a, to: b, lag_s: 0.0, reason: e.label.clone() });
+                    if topological(tree, &dfs, &ordering).is_err() {
+                        ordering.pop();
+                    }
+                }
+            }
+        }
+        let order = topological(tree, &dfs, &ordering)?;
         let ctx = InPlan(&in_plan);
         let mut agent = HashMap::new();
         let mut duration_s = HashMap::new();

@@ -234,3 +234,20 @@ fn composed_deadlines_and_earliest_starts() {
     assert_eq!(times[0].start_s, 4.0);
     assert_eq!(plan.late(&times), vec![m]);
 }
+
+#[test]
+fn facilitators_run_first_when_the_hard_order_allows() {
+    let src = "root = \"r\"\n[[task]]\nlabel = \"r\"\nqaf = \"q_sum_all\"\nsubtasks = [\"a\", \"b\"]\n[[method]]\nlabel = \"a\"\nagent = \"x\"\nduration_s = 4\n[[method]]\nlabel = \"b\"\nagent = \"x\"\nduration_s = 1\n[[nle]]\nlabel = \"f\"\nkind = \"facilitates\"\nfrom = \"b\"\nto = \"a\"\nduration_power = 0.5\n";
+    let t = tree(src);
+    let s = Stats::from_tree(&t);
+    let plan = Plan::new(&t, &s, &t.methods_in_order()).unwrap();
+    let e = plan.entries("x", &plan.all_times());
+    let order: Vec<&str> = e.iter().map(|x| x.label.as_str()).collect();
+    assert_eq!(order, ["b", "a"]);
+    assert_eq!(e[1].end_s, 3.0);
+    // Under a q_seq task the listed order is hard and wins.
+    let seq = tree(&src.replace("q_sum_all", "q_seq_sum"));
+    let plan = Plan::new(&seq, &Stats::from_tree(&seq), &seq.methods_in_order()).unwrap();
+    let order: Vec<String> = plan.entries("x", &plan.all_times()).into_iter().map(|x| x.label).collect();
+    assert_eq!(order, ["a", "b"]);
+}
