@@ -16,6 +16,8 @@ enum Command {
     Run(companion::cli::run::RunArgs),
     /// Plan a path to a point with the world's planner and fly (or drive) it.
     Fly(companion::cli::fly::FlyArgs),
+    /// Coordinate a TÆMS mission's agents in-process and print their schedules.
+    Schedule(companion::cli::schedule::ScheduleArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -23,5 +25,6 @@ fn main() -> std::process::ExitCode {
     match cli.command {
         Command::Run(args) => companion::cli::run::main(args),
         Command::Fly(args) => companion::cli::fly::main(args),
+        Command::Schedule(args) => companion::cli::schedule::main(args),
     }
 }

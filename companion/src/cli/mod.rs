@@ -2,6 +2,7 @@
 
 pub mod fly;
 pub mod run;
+pub mod schedule;
 
 /// Starts tracing to stderr, honouring `RUST_LOG` (default `info`); safe to call twice.
 pub fn init_tracing() {
