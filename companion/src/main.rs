@@ -16,6 +16,8 @@ enum Command {
     Run(companion::cli::run::RunArgs),
     /// Plan a path to a point with the world's planner and fly (or drive) it.
     Fly(companion::cli::fly::FlyArgs),
+    /// Plan one path with the world's planner and print it (text or JSON).
+    Path(companion::cli::path::PathArgs),
     /// Coordinate a TÆMS mission's agents in-process and print their schedules.
     Schedule(companion::cli::schedule::ScheduleArgs),
 }
@@ -25,6 +27,7 @@ fn main() -> std::process::ExitCode {
     match cli.command {
         Command::Run(args) => companion::cli::run::main(args),
         Command::Fly(args) => companion::cli::fly::main(args),
+        Command::Path(args) => companion::cli::path::main(args),
         Command::Schedule(args) => companion::cli::schedule::main(args),
     }
 }

@@ -1,6 +1,7 @@
 //! The `companion` subcommands; each lives in its own file.
 
 pub mod fly;
+pub mod path;
 pub mod run;
 pub mod schedule;
 
