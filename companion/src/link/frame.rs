@@ -241,6 +241,12 @@ impl FrameDecoder {
                     true
                 }
                 None => {
+                    // No CRC to check: accept only if the next byte could start a frame (or
+                    // nothing follows), so a bogus header inside garbage cannot swallow a real frame.
+                    if avail.len() > total && avail[total] != STX_V1 && avail[total] != STX_V2 {
+                        self.skip(1);
+                        continue;
+                    }
                     self.stats.unknown_id += 1;
                     false
                 }
