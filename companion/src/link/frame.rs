@@ -188,6 +188,19 @@ impl FrameDecoder {
         self.start = self.buf.len();
     }
 
+    /// At the end of a datagram nothing more will come: a start byte still waiting
+    /// for its frame was garbage, so look for whole frames behind it.
+    pub fn finish_datagram<M: Message>(&mut self) -> Vec<RawFrame> {
+        let mut out = Vec::new();
+        while self.pending_len() > 0 {
+            self.skip(1);
+            while let Some(f) = self.next_frame::<M>() {
+                out.push(f);
+            }
+        }
+        out
+    }
+
     fn skip(&mut self, n: usize) {
         self.start += n;
         self.stats.garbage_bytes += n as u64;

@@ -194,8 +194,13 @@ async fn run_udp<M: Message>(task: &mut LinkTask, socket: UdpSocket, remote: Opt
                     }
                     // A datagram carries whole frames: a tail is garbage, not the start of the next one.
                     let before = decoder.stats();
-                    decoder.discard_pending();
+                    let late = decoder.finish_datagram::<M>();
                     task.stats.add_decode(before, decoder.stats());
+                    for frame in late {
+                        if task.events.send(LinkEvent::Frame { link: task.id, frame }).await.is_err() {
+                            return Ok(());
+                        }
+                    }
                 }
                 Err(e) => {
                     // ICMP "port unreachable" and friends: report, keep going.
