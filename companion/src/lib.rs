@@ -1,7 +1,8 @@
 //! The companion computer: links, vehicle API, planner glue, coordination and the mission.
-pub mod cli;
+pub mod coordination;
 pub mod link;
+pub mod mission;
 pub mod primitives;
 pub mod tlog;
 pub mod vehicle;
-pub mod coordination;
+pub mod cli;

@@ -20,6 +20,10 @@ enum Command {
     Path(companion::cli::path::PathArgs),
     /// Coordinate a TÆMS mission's agents in-process and print their schedules.
     Schedule(companion::cli::schedule::ScheduleArgs),
+    /// Coordinate the valve mission among every vehicle's agent in-process (no vehicles) and print the plan.
+    Plan(companion::cli::plan::PlanArgs),
+    /// The main job: start the SITL and one companion per vehicle, coordinate, fly the mission, write plots.
+    Demo(companion::cli::demo::DemoArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -29,5 +33,7 @@ fn main() -> std::process::ExitCode {
         Command::Fly(args) => companion::cli::fly::main(args),
         Command::Path(args) => companion::cli::path::main(args),
         Command::Schedule(args) => companion::cli::schedule::main(args),
+        Command::Plan(args) => companion::cli::plan::main(args),
+        Command::Demo(args) => companion::cli::demo::main(args),
     }
 }

@@ -1,7 +1,9 @@
 //! The `companion` subcommands; each lives in its own file.
 
 pub mod fly;
+pub mod demo;
 pub mod path;
+pub mod plan;
 pub mod run;
 pub mod schedule;
 

@@ -66,6 +66,39 @@ pub struct RunArgs {
     /// Log a telemetry summary this often (seconds; 0 = never).
     #[arg(long, default_value_t = 5.0)]
     pub status_every: f64,
+    #[command(flatten)]
+    pub coordination: crate::coordination::CoordinationArgs,
+    #[command(flatten)]
+    pub mission: MissionArgs,
+}
+
+/// Taking part in a mission (on with `--peers` or `--goal`).
+#[derive(Debug, Clone, Args)]
+pub struct MissionArgs {
+    /// Start the mission with this goal (`valve`): this agent broadcasts it. Without it the
+    /// companion joins when a peer broadcasts the goal.
+    #[arg(long, value_name = "GOAL")]
+    pub goal: Option<String>,
+    /// TÆMS mission file (default: the built-in valve mission).
+    #[arg(long = "mission-file", value_name = "FILE")]
+    pub mission_file: Option<PathBuf>,
+    /// Design-to-Criteria criteria file (default: the cheapest plan).
+    #[arg(long, value_name = "FILE")]
+    pub criteria: Option<PathBuf>,
+    /// Write this vehicle's mission report (schedules, track, phases, energy) as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub report: Option<PathBuf>,
+    /// Print mission progress as JSON lines on stdout.
+    #[arg(long)]
+    pub progress_json: bool,
+    /// Give up on the mission after this many wall seconds.
+    #[arg(long, value_name = "S", default_value_t = 900.0)]
+    pub mission_timeout: f64,
+    /// Where the UGV's autopilot is, for the UAV to follow its deck when landing on it
+    /// (e.g. udpout:127.0.0.1:5770 against the SITL). Without it the UAV lands where the
+    /// plan has the UGV.
+    #[arg(long, value_name = "ADDR")]
+    pub deck_from: Option<LinkAddress>,
 }
 
 /// A running companion: the scenario, the links and the vehicle.
@@ -199,9 +232,20 @@ pub async fn interrupted() {
 }
 
 async fn run_async(args: RunArgs) -> anyhow::Result<()> {
-    let companion = Companion::start(&args.vehicle)?;
+    let mut vehicle_args = args.vehicle.clone();
+    let deck_link = args.mission.deck_from.clone();
+    if let Some(d) = &deck_link {
+        vehicle_args.links.push(d.clone());
+    }
+    let companion = Companion::start(&vehicle_args)?;
     companion.wait_connected(args.vehicle.connect_timeout).await?;
     tracing::info!("{}", summary(&companion.vehicle.snapshot()));
+    if !args.coordination.peers.is_empty() || args.mission.goal.is_some() {
+        let outcome = run_mission(&companion, &args).await;
+        // Let the hub flush the tlog.
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        return outcome;
+    }
     let stop = async {
         match args.duration {
             Some(s) => {
@@ -217,6 +261,58 @@ async fn run_async(args: RunArgs) -> anyhow::Result<()> {
     // Let the hub flush the tlog.
     tokio::time::sleep(Duration::from_millis(50)).await;
     Ok(())
+}
+
+/// The mission part of `companion run`: coordinate over the peer link, then fly.
+async fn run_mission(companion: &Companion, args: &RunArgs) -> anyhow::Result<()> {
+    use crate::mission;
+    if let Some(goal) = &args.mission.goal {
+        if goal != "valve" {
+            bail!("unknown goal {goal:?}: this companion knows the `valve` mission");
+        }
+    }
+    let tree = mission::load_mission(args.mission.mission_file.as_deref())?;
+    let criteria = mission::load_criteria(args.mission.criteria.as_deref())?;
+    let sysid = args.vehicle.sysid.unwrap_or(companion.scenario.vehicle_index(&companion.vehicle_name).unwrap_or(0) as u8 + 1);
+    let link = crate::coordination::start_link(&args.coordination, &companion.vehicle_name, sysid).await.context("starting the coordination link")?;
+    let deck = deck_source(companion, args);
+    let options = mission::run::MissionRunOptions {
+        initiator: args.mission.goal.is_some(),
+        report: args.mission.report.clone(),
+        progress_json: args.mission.progress_json,
+        timeout_s: args.mission.mission_timeout,
+    };
+    let stop = interrupted();
+    tokio::select! {
+        r = mission::run::run_mission(companion, link, tree, criteria, deck, options) => {
+            let report = r?;
+            tracing::info!(completed = report.completed, energy = ?report.measured_energy, "mission part done");
+            Ok(())
+        }
+        _ = stop => {
+            let _ = companion.vehicle.action().hold().await;
+            bail!("interrupted; the vehicle holds")
+        }
+    }
+}
+
+/// The UGV's deck top (ENU), from the `--deck-from` link's telemetry.
+fn deck_source(companion: &Companion, args: &RunArgs) -> Option<crate::primitives::DeckSource> {
+    args.mission.deck_from.as_ref()?;
+    let link = *companion.extra_links.last()?;
+    let ugv = companion.scenario.first_of_kind(world::VehicleKind::Ugv)?.clone();
+    let index = companion.scenario.vehicle_index(&ugv.name)?;
+    let watcher = Vehicle::spawn(&companion.hub, link, CoreConfig { system_id: Some(index as u8 + 1), holonomic_ugv: true, ..CoreConfig::default() });
+    let (tx, rx) = tokio::sync::watch::channel(None);
+    let mut tel = watcher.telemetry();
+    tokio::spawn(async move {
+        let _keep = watcher;
+        while tel.changed().await.is_ok() {
+            let p = tel.borrow_and_update().position_m();
+            let _ = tx.send(p.map(|p| nalgebra::Vector3::new(p.x, p.y, p.z + ugv.deck_height_m)));
+        }
+    });
+    Some(rx)
 }
 
 /// Entry point of `companion run`.

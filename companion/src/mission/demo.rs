@@ -49,7 +49,7 @@ pub struct Summary {
 }
 
 /// Kills the child on drop, so nothing outlives a failed demo.
-struct Guard(Option<Child>, &'static str);
+struct Guard(Option<Child>);
 
 impl Drop for Guard {
     fn drop(&mut self) {
@@ -126,7 +126,7 @@ pub fn run_demo(cfg: &DemoConfig, scenario: &Scenario, plan: &MissionPlan) -> an
         .stdin(Stdio::null())
         .stdout(std::fs::File::create(staging.join("sitl.log"))?)
         .stderr(std::fs::File::create(staging.join("sitl.err.log"))?);
-    let mut sitl = Guard(Some(sitl_cmd.spawn().with_context(|| format!("starting {}", sitl_bin.display()))?), "sitl");
+    let mut sitl = Guard(Some(sitl_cmd.spawn().with_context(|| format!("starting {}", sitl_bin.display()))?));
     println!("sitl: {} vehicles, speed-up {}x, MAVLink on 127.0.0.1:{}+10*i (UDP and TCP)", scenario.vehicles.len(), cfg.speedup, cfg.base_port);
 
     let (tx, rx) = mpsc::channel::<ProgressLine>();
@@ -172,7 +172,7 @@ pub fn run_demo(cfg: &DemoConfig, scenario: &Scenario, plan: &MissionPlan) -> an
                 }
             });
         }
-        companions.push((v.name.clone(), Guard(Some(child), "companion")));
+        companions.push((v.name.clone(), Guard(Some(child))));
     }
     drop(tx);
 

@@ -103,7 +103,9 @@ pub async fn run_mission(
     let plan_options = default_plan_options();
     let evaluator = evaluator_for(&scenario, &name, reference, &plan_options)?;
     let mut costs = evaluator_for(&scenario, &name, reference, &plan_options)?;
-    let agent = Agent::new(&name, tree, criteria, Box::new(evaluator), AgentConfig::default()).map_err(|e| anyhow::anyhow!("agent {name}: {e}"))?;
+    // The coordination link retransmits itself; the agent only backs it up.
+    let agent_config = AgentConfig { retransmit_s: 1.0, ..AgentConfig::default() };
+    let agent = Agent::new(&name, tree, criteria, Box::new(evaluator), agent_config).map_err(|e| anyhow::anyhow!("agent {name}: {e}"))?;
     let mut session = AgentSession::new(agent, link);
     if options.initiator {
         session.start();
