@@ -272,7 +272,13 @@ async fn link_loss_is_reported_stops_commanding_and_recovers() {
         relay.counting.store(false, std::sync::atomic::Ordering::Relaxed);
         assert_eq!(relay.commands_seen.load(std::sync::atomic::Ordering::Relaxed), 0, "commanding stopped");
         sitl.pause(false);
-        c.vehicle.wait_for("link back", Duration::from_secs(10), |t| t.link == LinkState::Up).await.unwrap();
+        // (Vehicle::wait_for gives up on a lost link, so watch the telemetry directly.)
+        let mut tel = c.vehicle.telemetry();
+        tokio::time::timeout(Duration::from_secs(10), tel.wait_for(|t| t.link == LinkState::Up))
+            .await
+            .expect("the link comes back")
+            .map(|_| ())
+            .unwrap();
         c.vehicle.action().hold().await.expect("commands work again after recovery");
         drop(c);
         assert_no_crash(&sitl.stop_and_summarise());

@@ -3,6 +3,9 @@
 
 use nalgebra::Vector3;
 
+/// How close to a corner the carrot may start round it.
+const CORNER_M: f64 = 0.25;
+
 /// A polyline path with its arc length, in ENU metres.
 #[derive(Debug, Clone)]
 pub struct PathTracker {
@@ -76,9 +79,15 @@ impl PathTracker {
         self.progress_m
     }
 
-    /// The point `ahead_m` further along the path than the current progress.
+    /// The point `ahead_m` further along the path than the current progress, but
+    /// never past the end of the current segment until the vehicle is within
+    /// `CORNER_M` of it: a carrot that rounds a corner early would cut it, and
+    /// planned paths hug obstacles at their corners.
     pub fn carrot(&self, ahead_m: f64) -> Vector3<f64> {
-        self.point_at(self.progress_m + ahead_m)
+        let last = self.points.len() - 1;
+        let seg_end = self.at_m[(self.segment + 1).min(last)];
+        let limit = if self.progress_m >= seg_end - CORNER_M { self.at_m[(self.segment + 2).min(last)] } else { seg_end };
+        self.point_at((self.progress_m + ahead_m).min(limit))
     }
 
     /// The point at arc length `s_m` (clamped to the path).
@@ -118,6 +127,11 @@ mod tests {
         assert_eq!(p.length_m(), 20.0);
         assert!((p.update(v(4.0, 0.5, 2.0)) - 4.0).abs() < 1e-9);
         assert!((p.carrot(2.0) - v(6.0, 0.0, 2.0)).norm() < 1e-9);
+        // Near the corner the carrot waits at it, then rounds it.
+        p.update(v(9.0, 0.2, 2.0));
+        assert!((p.carrot(2.0) - v(10.0, 0.0, 2.0)).norm() < 1e-9, "does not cut the corner");
+        p.update(v(9.9, 0.0, 2.0));
+        assert!((p.carrot(2.0) - v(10.0, 1.9, 2.0)).norm() < 1e-9);
         p.update(v(10.2, 3.0, 2.0));
         assert!((p.progress_m() - 13.0).abs() < 1e-9);
         assert!((p.carrot(100.0) - v(10.0, 10.0, 2.0)).norm() < 1e-9, "carrot stops at the end");
