@@ -12,8 +12,8 @@ use mavlink::dialects::ardupilotmega::MavCmd;
 /// The SITL grips only within 0.3 m of the grip point; aim well inside that.
 const GRIP_TOLERANCE_M: f64 = 0.15;
 const GRIP_HOLD_S: f64 = 1.0;
-/// The valve has turned when within this of the target angle.
-const ANGLE_TOLERANCE_DEG: f64 = 2.0;
+/// The valve has turned when within this of the target angle (tight: releasing early stops the turn).
+const ANGLE_TOLERANCE_DEG: f64 = 0.5;
 
 fn now_s(t: &Telemetry) -> f64 {
     t.vehicle_time_s().unwrap_or(0.0)
