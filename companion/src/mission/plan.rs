@@ -27,9 +27,14 @@ pub struct MissionPlan {
     pub paths: BTreeMap<String, Vec<[f64; 3]>>,
 }
 
-/// The planning options the agents use: the default (best) planner, seeded.
+/// Distance the mission keeps from obstacles beyond the bodies themselves, so
+/// that the vehicles' tracking errors never touch them.
+pub const EXECUTION_CLEARANCE_M: f64 = 0.3;
+
+/// The planning options the agents use: the default (best) planner, seeded,
+/// with the mission's clearance.
 pub fn default_plan_options() -> PlanOptions {
-    PlanOptions::default()
+    PlanOptions { clearance_m: EXECUTION_CLEARANCE_M, ..PlanOptions::default() }
 }
 
 /// One evaluator per agent of `tree`, each from its vehicle of `scenario`, at its start.

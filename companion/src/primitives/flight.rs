@@ -98,7 +98,8 @@ pub(super) async fn follow(ctx: &Ctx, path: Vec<Vector3<f64>>, planar: bool, pha
     let setpoints = ctx.vehicle.setpoints();
     let mut rx = ctx.vehicle.telemetry();
     let mut sent: Option<Vector3<f64>> = None;
-    let mut best_m = -1.0;
+    // The first score always counts as progress (scores start negative on long detours).
+    let mut best_m = f64::NEG_INFINITY;
     let mut best_at_s = now_s(&t);
     loop {
         let t = rx.borrow_and_update().clone();
