@@ -25,9 +25,8 @@ pub fn python() -> PathBuf {
     p
 }
 
-pub mod companion_support;
-
 pub mod coordination;
+pub mod companion_support;
 
 /// Running the SITL binary and its Python clients.
 pub mod sitl;

@@ -47,8 +47,11 @@ pub struct MethodRunner {
 }
 
 impl MethodRunner {
+    /// The autopilot's position of the UAV is the centre of its body (the SITL
+    /// checks collisions around it, as the planners do), so the offset is zero;
+    /// it is kept as the one place to change for a vehicle that reports otherwise.
     fn centre_offset(&self) -> Vector3<f64> {
-        Vector3::new(0.0, 0.0, self.geometry.uav.radius)
+        Vector3::zeros()
     }
 
     /// The UAV's planning reference point from its autopilot position.
@@ -92,7 +95,7 @@ impl MethodRunner {
             // take_off_path starts with a vertical climb when the UAV is on the floor.
             let climbs = path.len() >= 2 && (path[1].xy() - path[0].xy()).norm() < 1e-9 && path[1].z > path[0].z;
             if climbs {
-                let altitude_m = path[1].z - g.uav.radius;
+                let altitude_m = path[1].z - self.centre_offset().z;
                 Ok(vec![Primitive::TakeOff { altitude_m }, Primitive::FlyPath { path: self.uav_setpoints(&path[1..]) }])
             } else {
                 Ok(vec![Primitive::FlyPath { path: self.uav_setpoints(&path) }])
@@ -132,7 +135,7 @@ impl MethodRunner {
                 let here = self.uav_centre(self.position()?);
                 let planned = plan_path(&self.world, RobotKind::Uav, here.sup(&g.on_deck(here)), g.grip_point, &self.options)?;
                 let path = self.uav_setpoints(&planned.waypoints);
-                let altitude = path.get(1).map_or(g.grip_point.z, |p| p.z).max(here.z - g.uav.radius + 0.5);
+                let altitude = path.get(1).map_or(g.grip_point.z, |p| p.z).max(here.z + 0.5);
                 vec![Primitive::TakeOffFromDeck { altitude_m: altitude }, Primitive::FlyPath { path }]
             }
             GripValve => vec![Primitive::GripValve { grip_point: g.grip_point - self.centre_offset(), settle_s: g.uav.manipulation.grip_duration_s }],
