@@ -14,6 +14,9 @@ pub const TURN_DEGREES: f64 = 90.0;
 /// The carried UGV is flown to this height above its set-down point before the
 /// final vertical descent.
 const SET_DOWN_FROM_M: f64 = 0.3;
+/// Extra vehicle seconds after a grip before turning: the autopilot reports the
+/// grip closed only once its own grip time has passed.
+const GRIP_MARGIN_S: f64 = 1.0;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ExecuteError {
@@ -138,7 +141,7 @@ impl MethodRunner {
                 let altitude = path.get(1).map_or(g.grip_point.z, |p| p.z).max(here.z + 0.5);
                 vec![Primitive::TakeOffFromDeck { altitude_m: altitude }, Primitive::FlyPath { path }]
             }
-            GripValve => vec![Primitive::GripValve { grip_point: g.grip_point - self.centre_offset(), settle_s: g.uav.manipulation.grip_duration_s }],
+            GripValve => vec![Primitive::GripValve { grip_point: g.grip_point - self.centre_offset(), settle_s: g.uav.manipulation.grip_duration_s + GRIP_MARGIN_S }],
             TurnValve => vec![Primitive::TurnValve { degrees: TURN_DEGREES, duration_s: g.uav.manipulation.turn_duration_s }],
             Drive(leg) => {
                 let here = self.position()?;
