@@ -140,21 +140,7 @@ async fn fly_async(args: FlyArgs) -> anyhow::Result<()> {
 
 /// Entry point of `companion fly`.
 pub fn main(args: FlyArgs) -> ExitCode {
-    super::init_tracing();
-    let rt = match tokio::runtime::Runtime::new() {
-        Ok(rt) => rt,
-        Err(e) => {
-            eprintln!("error: cannot start the async runtime: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
-    match rt.block_on(fly_async(args)) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    super::run_async_main(fly_async(args))
 }
 
 #[cfg(test)]

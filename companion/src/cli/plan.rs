@@ -56,9 +56,9 @@ pub fn main(args: PlanArgs) -> ExitCode {
     match plan::plan(&scenario, &tree, &criteria, &plan::default_plan_options()) {
         Ok(p) => {
             match args.format {
-                Format::Text => print!("{}", plan::to_text(&p)),
+                Format::Text => write_stdout(&plan::to_text(&p)),
                 Format::Json => match serde_json::to_string_pretty(&p) {
-                    Ok(j) => println!("{j}"),
+                    Ok(j) => write_stdout(&format!("{j}\n")),
                     Err(e) => {
                         eprintln!("error: cannot write JSON: {e}");
                         return ExitCode::FAILURE;
@@ -76,4 +76,10 @@ pub fn main(args: PlanArgs) -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// Writes to stdout; a reader that went away (`| head`) is not an error worth a panic.
+fn write_stdout(text: &str) {
+    use std::io::Write;
+    let _ = std::io::stdout().lock().write_all(text.as_bytes());
 }

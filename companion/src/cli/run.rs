@@ -317,19 +317,5 @@ fn deck_source(companion: &Companion, args: &RunArgs) -> Option<crate::primitive
 
 /// Entry point of `companion run`.
 pub fn main(args: RunArgs) -> ExitCode {
-    super::init_tracing();
-    let rt = match tokio::runtime::Runtime::new() {
-        Ok(rt) => rt,
-        Err(e) => {
-            eprintln!("error: cannot start the async runtime: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
-    match rt.block_on(run_async(args)) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    super::run_async_main(run_async(args))
 }
