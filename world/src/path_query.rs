@@ -39,7 +39,7 @@ pub struct PathRequest {
     pub from: Option<Vector3<f64>>,
     /// Default: the UAV's `grip_point` or the UGV's `ugv_goal`.
     pub to: Option<Vector3<f64>>,
-    /// The UAV with the UGV hanging below it.
+    /// The UAV with the UGV hanging below it, or the UGV with the UAV on its deck.
     pub carrying: bool,
     pub planner: Option<String>,
     pub seed: u64,
@@ -50,8 +50,6 @@ pub struct PathRequest {
 /// Why a query failed (one line each).
 #[derive(Debug, thiserror::Error)]
 pub enum PathQueryError {
-    #[error("--carrying is for --vehicle uav (the UAV carries the UGV)")]
-    CarryingUgv,
     #[error("the scenario has no {0} vehicle")]
     NoVehicle(VehicleKind),
     #[error(transparent)]
@@ -82,7 +80,7 @@ pub fn parse_point(s: &str) -> Result<Vector3<f64>, String> {
 /// Plans the requested path on `scenario`.
 pub fn run(scenario: &Scenario, request: &PathRequest) -> Result<PathReport, PathQueryError> {
     let kind = match (request.vehicle, request.carrying) {
-        (PathVehicle::Ugv, true) => return Err(PathQueryError::CarryingUgv),
+        (PathVehicle::Ugv, true) => RobotKind::UgvWithRider,
         (PathVehicle::Ugv, false) => RobotKind::Ugv,
         (PathVehicle::Uav, false) => RobotKind::Uav,
         (PathVehicle::Uav, true) => RobotKind::UavCarryingUgv,
@@ -91,7 +89,7 @@ pub fn run(scenario: &Scenario, request: &PathRequest) -> Result<PathReport, Pat
     let world = World::new(scenario);
     let from = match (request.from, kind) {
         (Some(p), _) => p,
-        (None, RobotKind::Ugv) => need(VehicleKind::Ugv)?.start,
+        (None, RobotKind::Ugv | RobotKind::UgvWithRider) => need(VehicleKind::Ugv)?.start,
         (None, RobotKind::Uav) => {
             let s = need(VehicleKind::Multicopter)?.start;
             Vector3::new(s.x, s.y, UAV_DEFAULT_START_Z_M)
@@ -100,7 +98,7 @@ pub fn run(scenario: &Scenario, request: &PathRequest) -> Result<PathReport, Pat
     };
     let to = match (request.to, kind) {
         (Some(p), _) => p,
-        (None, RobotKind::Ugv) => scenario.valve.ugv_goal,
+        (None, RobotKind::Ugv | RobotKind::UgvWithRider) => scenario.valve.ugv_goal,
         (None, RobotKind::Uav) => scenario.valve.grip_point,
         (None, RobotKind::UavCarryingUgv) => crate::lift::carry_point_over(&world, scenario.valve.ugv_goal)?,
     };

@@ -127,8 +127,12 @@ fn path_query_defaults_and_json_shape() {
     assert_eq!(report.path.waypoints[0], Vector3::new(3.0, 5.5, 1.0));
     assert_eq!(*report.path.waypoints.last().unwrap(), s.valve.grip_point);
 
-    let bad = PathRequest { vehicle: PathVehicle::Ugv, carrying: true, ..req.clone() };
-    assert!(path_query::run(&s, &bad).is_err());
+    // The UGV "carrying" has the UAV on its deck: a wider body, so a longer way.
+    let ridden = PathRequest { vehicle: PathVehicle::Ugv, carrying: true, ..req.clone() };
+    let ridden = path_query::run(&s, &ridden).unwrap();
+    assert_eq!(ridden.robot, RobotKind::UgvWithRider);
+    let alone = path_query::run(&s, &PathRequest { vehicle: PathVehicle::Ugv, ..req.clone() }).unwrap();
+    assert!(ridden.path.length_m > alone.path.length_m, "{} vs {}", ridden.path.length_m, alone.path.length_m);
     let inside = PathRequest { to: Some(Vector3::new(7.0, 10.0, 1.0)), ..req };
     let e = path_query::run(&s, &inside).unwrap_err().to_string();
     assert!(e.contains("inside obstacle `crates_a`"), "{e}");

@@ -38,7 +38,8 @@ pub struct PathArgs {
     /// Goal X,Y,Z (default: the UAV's grip_point or the UGV's ugv_goal).
     #[arg(long, value_parser = path_query::parse_point, allow_hyphen_values = true)]
     pub to: Option<nalgebra::Vector3<f64>>,
-    /// The UAV carries the UGV hanging below it.
+    /// With the other vehicle: the UAV carries the UGV hanging below it, or the
+    /// UGV drives with the UAV standing on its deck.
     #[arg(long)]
     pub carrying: bool,
     /// visibility (default), rrt_star or informed_rrt_star.

@@ -191,7 +191,7 @@ impl Coster<'_> {
                     DriveLeg::ToPickUp => (from, lift()?.pick_up),
                     DriveLeg::FromSetDownToGoal => (lift()?.set_down, g.ugv_goal),
                 };
-                let path = plan_path(self.world, RobotKind::Ugv, a, b, &self.options)?;
+                let path = plan_path(self.world, RobotKind::UgvWithRider, a, b, &self.options)?;
                 self.motion(path.waypoints, MotionMode::Alone, &g.ugv)
             }
         }

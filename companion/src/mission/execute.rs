@@ -149,7 +149,7 @@ impl MethodRunner {
                     DriveLeg::ToGoal | DriveLeg::FromSetDownToGoal => g.ugv_goal,
                     DriveLeg::ToPickUp => g.lift.as_ref().ok_or(CostingError::NothingToLift)?.pick_up,
                 };
-                let path = plan_path(&self.world, RobotKind::Ugv, Vector3::new(here.x, here.y, 0.0), to, &self.options)?;
+                let path = plan_path(&self.world, RobotKind::UgvWithRider, Vector3::new(here.x, here.y, 0.0), to, &self.options)?;
                 vec![Primitive::DrivePath { path: path.waypoints }]
             }
         })

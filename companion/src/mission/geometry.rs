@@ -54,7 +54,7 @@ impl MissionGeometry {
         let uav = scenario.first_of_kind(VehicleKind::Multicopter).ok_or(GeometryError::Missing(VehicleKind::Multicopter))?.clone();
         let ugv = scenario.first_of_kind(VehicleKind::Ugv).ok_or(GeometryError::Missing(VehicleKind::Ugv))?.clone();
         let deck_offset = Vector3::new(0.0, 0.0, ugv.deck_height_m + uav.radius);
-        let lift = match first_obstacle_on_line(world, RobotKind::Ugv, ugv.start, scenario.valve.ugv_goal, super::plan::EXECUTION_CLEARANCE_M + 0.1)? {
+        let lift = match first_obstacle_on_line(world, RobotKind::UgvWithRider, ugv.start, scenario.valve.ugv_goal, super::plan::EXECUTION_CLEARANCE_M + 0.1)? {
             None => None,
             Some(b) => Some(Lift {
                 carry_from: carry_point_over(world, b.front_point)?,

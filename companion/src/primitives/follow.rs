@@ -3,8 +3,12 @@
 
 use nalgebra::Vector3;
 
-/// How close to a corner the carrot may start round it.
-const CORNER_M: f64 = 0.25;
+/// How far the straight line from the vehicle's place on the path to the carrot
+/// may stray from the path: planned paths keep a larger clearance than this, so
+/// cutting a corner (or a chain of short arc segments) by this much is safe.
+const CUT_TOLERANCE_M: f64 = 0.1;
+/// How far ahead of the progress point the closest-point search looks.
+const SEARCH_AHEAD_M: f64 = 3.0;
 
 /// A polyline path with its arc length, in ENU metres.
 #[derive(Debug, Clone)]
@@ -51,8 +55,8 @@ impl PathTracker {
     }
 
     /// Updates progress from the vehicle position: the closest point on the
-    /// current or the next two segments (so a path that loops back on itself is
-    /// not skipped ahead).
+    /// segments that start within `SEARCH_AHEAD_M` of the progress point (at least
+    /// the next two), so a path that loops back on itself is not skipped ahead.
     pub fn update(&mut self, position_m: Vector3<f64>) -> f64 {
         let segments = self.points.len().saturating_sub(1);
         if segments == 0 {
@@ -60,7 +64,10 @@ impl PathTracker {
             return 0.0;
         }
         let mut best = (f64::INFINITY, self.segment, self.progress_m);
-        for s in self.segment..(self.segment + 3).min(segments) {
+        let window_end = (self.segment..segments)
+            .find(|&s| s >= self.segment + 3 && self.at_m[s] > self.progress_m + SEARCH_AHEAD_M)
+            .unwrap_or(segments);
+        for s in self.segment..window_end {
             let a = self.points[s];
             let b = self.points[s + 1];
             let ab = flat(b - a, self.planar);
@@ -79,15 +86,38 @@ impl PathTracker {
         self.progress_m
     }
 
-    /// The point `ahead_m` further along the path than the current progress, but
-    /// never past the end of the current segment until the vehicle is within
-    /// `CORNER_M` of it: a carrot that rounds a corner early would cut it, and
-    /// planned paths hug obstacles at their corners.
+    /// The point `ahead_m` further along the path than the current progress, or
+    /// nearer where going straight there would stray more than `CUT_TOLERANCE_M`
+    /// from the path: planned paths hug obstacles at their corners, so the carrot
+    /// waits at a sharp corner until the vehicle has reached it, and follows an arc
+    /// of short segments chord by chord.
     pub fn carrot(&self, ahead_m: f64) -> Vector3<f64> {
-        let last = self.points.len() - 1;
-        let seg_end = self.at_m[(self.segment + 1).min(last)];
-        let limit = if self.progress_m >= seg_end - CORNER_M { self.at_m[(self.segment + 2).min(last)] } else { seg_end };
-        self.point_at((self.progress_m + ahead_m).min(limit))
+        let from = self.point_at(self.progress_m);
+        let goal_s = (self.progress_m + ahead_m).min(self.length_m());
+        // Vertices strictly between the progress point and each candidate carrot.
+        let first = self.segment + 1;
+        let mut best = from;
+        for k in first..self.points.len() {
+            let (candidate, done) =
+                if self.at_m[k] >= goal_s { (self.point_at(goal_s), true) } else { (self.points[k], false) };
+            let strays = self.points[first..k].iter().any(|&v| self.off_chord(from, candidate, v) > CUT_TOLERANCE_M);
+            if strays {
+                return best;
+            }
+            best = candidate;
+            if done {
+                break;
+            }
+        }
+        best
+    }
+
+    /// Distance of `v` from the segment `a`–`b`.
+    fn off_chord(&self, a: Vector3<f64>, b: Vector3<f64>, v: Vector3<f64>) -> f64 {
+        let ab = flat(b - a, self.planar);
+        let len2 = ab.norm_squared();
+        let t = if len2 < 1e-12 { 0.0 } else { (flat(v - a, self.planar).dot(&ab) / len2).clamp(0.0, 1.0) };
+        flat(v - (a + (b - a) * t), self.planar).norm()
     }
 
     /// The point at arc length `s_m` (clamped to the path).
@@ -130,8 +160,8 @@ mod tests {
         // Near the corner the carrot waits at it, then rounds it.
         p.update(v(9.0, 0.2, 2.0));
         assert!((p.carrot(2.0) - v(10.0, 0.0, 2.0)).norm() < 1e-9, "does not cut the corner");
-        p.update(v(9.9, 0.0, 2.0));
-        assert!((p.carrot(2.0) - v(10.0, 1.9, 2.0)).norm() < 1e-9);
+        p.update(v(9.95, 0.0, 2.0));
+        assert!((p.carrot(2.0) - v(10.0, 1.95, 2.0)).norm() < 1e-9);
         p.update(v(10.2, 3.0, 2.0));
         assert!((p.progress_m() - 13.0).abs() < 1e-9);
         assert!((p.carrot(100.0) - v(10.0, 10.0, 2.0)).norm() < 1e-9, "carrot stops at the end");
@@ -139,6 +169,33 @@ mod tests {
         p.update(v(5.0, 0.0, 2.0));
         assert!((p.progress_m() - 13.0).abs() < 1e-9);
         assert!((p.percent() - 65.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn carrot_follows_an_arc_of_short_segments_without_cutting_it() {
+        // A half circle of radius 1 around the origin, in 60 segments.
+        let arc: Vec<_> = (0..=60)
+            .map(|i| {
+                let a = std::f64::consts::PI * f64::from(i) / 60.0;
+                v(a.cos(), a.sin(), 0.0)
+            })
+            .collect();
+        let mut p = PathTracker::new(arc.clone(), true).unwrap();
+        let mut here = arc[0];
+        for _ in 0..200 {
+            p.update(here);
+            let c = p.carrot(1.5);
+            // The chord to the carrot never comes nearer the centre than the tolerance allows.
+            let closest = p.off_chord(here, c, Vector3::zeros());
+            assert!(closest > 1.0 - CUT_TOLERANCE_M - 0.01 || (c - here).norm() < 1e-9, "cuts the arc at {here:?}");
+            assert!((c - here).norm() > 0.2 || p.distance_to_end(here) < 0.3, "carrot far enough ahead to make way");
+            here = c;
+        }
+        assert!(p.distance_to_end(here) < 1e-9, "reaches the end");
+        // A vehicle that jumps several short segments in one update is still tracked.
+        let mut q = PathTracker::new(arc.clone(), true).unwrap();
+        q.update(arc[10]);
+        assert!((q.progress_m() - std::f64::consts::PI / 6.0).abs() < 1e-3, "{}", q.progress_m());
     }
 
     #[test]

@@ -35,8 +35,10 @@ impl Ugv {
             vel_m_s: Vector3::zeros(),
             yaw_rad,
             yaw_rate_rad_s: 0.0,
-            x_pid: Pid::new(1.2, 0.1, 0.0, 0.3),
-            y_pid: Pid::new(1.2, 0.1, 0.0, 0.3),
+            // The drive tracks velocity exactly, so the position loops need no
+            // integrator (one wound up on a long leg would overshoot every corner).
+            x_pid: Pid::new(1.2, 0.0, 0.0, 0.0),
+            y_pid: Pid::new(1.2, 0.0, 0.0, 0.0),
             yaw_pid: Pid::new(2.0, 0.0, 0.0, 0.0),
             yaw_target_rad: yaw_rad,
         }
@@ -93,7 +95,6 @@ mod tests {
     use super::*;
 
     #[test]
-    #[ignore = "fails: the sideways-drive assertion does not hold; issue 4"]
     fn drives_sideways_keeping_its_heading() {
         let params = UgvParams { max_accel_m_s2: 1.0, max_yaw_rate_rad_s: 1.0 };
         let mut u = Ugv::new(params, Vector3::zeros(), 0.0);

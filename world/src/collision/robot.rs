@@ -7,6 +7,8 @@
 //!   bounds, so it can pass neither over nor under any obstacle: every
 //!   obstacle's footprint blocks it. The reference point is on the ground, at
 //!   the centre of its footprint; the planners keep its `z` at the floor.
+//! - UGV with the UAV standing on its deck: the same column, of the larger of
+//!   the two radii (the UAV's arms reach past a small UGV's sides).
 //! - UAV carrying the UGV: the UAV's ball plus the UGV hanging below it as a
 //!   vertical cylinder of the UGV's radius and `deck_height` tall whose top (the
 //!   deck) is [`CARRY_DECK_BELOW_UAV_CENTRE`] × the UAV's radius below the UAV's
@@ -28,6 +30,7 @@ pub const CARRY_DECK_BELOW_UAV_CENTRE: f64 = 1.0;
 pub enum RobotKind {
     Uav,
     Ugv,
+    UgvWithRider,
     UavCarryingUgv,
 }
 
@@ -37,13 +40,14 @@ impl RobotKind {
         match self {
             RobotKind::Uav => "uav",
             RobotKind::Ugv => "ugv",
+            RobotKind::UgvWithRider => "ugv+rider",
             RobotKind::UavCarryingUgv => "uav+ugv",
         }
     }
 
     /// Whether the robot moves on the floor only (planning in 2D).
     pub fn is_ground(self) -> bool {
-        self == RobotKind::Ugv
+        matches!(self, RobotKind::Ugv | RobotKind::UgvWithRider)
     }
 }
 
@@ -125,6 +129,7 @@ impl Robot {
         Ok(match kind {
             RobotKind::Uav => Robot::uav(uav()?.radius, &scenario.bounds),
             RobotKind::Ugv => Robot::ugv(ugv()?.radius, &scenario.bounds),
+            RobotKind::UgvWithRider => Robot::column(RobotKind::UgvWithRider, ugv()?.radius.max(uav()?.radius), &scenario.bounds),
             RobotKind::UavCarryingUgv => Robot::carrying(uav()?, ugv()?, &scenario.bounds),
         })
     }
@@ -136,9 +141,13 @@ impl Robot {
 
     /// A column of `radius` through the whole height of `bounds`.
     pub fn ugv(radius: f64, bounds: &Bounds) -> Robot {
+        Robot::column(RobotKind::Ugv, radius, bounds)
+    }
+
+    fn column(kind: RobotKind, radius: f64, bounds: &Bounds) -> Robot {
         let half_height = (bounds.max.z - bounds.min.z) / 2.0 + 1.0;
         let offset = Vector3::new(0.0, 0.0, (bounds.max.z - bounds.min.z) / 2.0);
-        let mut robot = Robot::build(RobotKind::Ugv, vec![Part::new(offset, Solid::Column { radius, half_height })], bounds);
+        let mut robot = Robot::build(kind, vec![Part::new(offset, Solid::Column { radius, half_height })], bounds);
         robot.reach_lo.z = bounds.min.z;
         robot.reach_hi.z = bounds.min.z;
         robot

@@ -48,10 +48,11 @@ impl std::fmt::Debug for World {
 
 impl World {
     /// The scenario's obstacles and bounds, with the robots its vehicles make
-    /// (the UAV, the UGV and the UAV carrying the UGV, as far as the scenario has them).
+    /// (the UAV, the UGV alone and with the UAV on its deck, and the UAV carrying
+    /// the UGV, as far as the scenario has them).
     pub fn new(scenario: &Scenario) -> World {
         let mut world = World::from_obstacles(scenario.bounds, &scenario.obstacles);
-        for kind in [RobotKind::Uav, RobotKind::Ugv, RobotKind::UavCarryingUgv] {
+        for kind in [RobotKind::Uav, RobotKind::Ugv, RobotKind::UgvWithRider, RobotKind::UavCarryingUgv] {
             if let Ok(robot) = Robot::of(scenario, kind) {
                 world.set_robot(robot);
             }
@@ -241,6 +242,19 @@ mod tests {
         assert!(w.segment_valid(ugv, a, Vector3::new(14.3, 3.0, 0.0), 0.0));
         assert!(!w.segment_valid(ugv, a, Vector3::new(14.31, 3.0, 0.0), 0.0));
         assert!(!w.segment_valid(ugv, Vector3::new(14.2, 3.0, 0.0), Vector3::new(15.8, 3.0, 0.0), 0.0));
+    }
+
+    #[test]
+    fn a_ugv_with_the_uav_on_its_deck_keeps_the_uavs_arms_clear() {
+        let (_, w) = yard();
+        let (alone, ridden) = (w.robot(RobotKind::Ugv).unwrap(), w.robot(RobotKind::UgvWithRider).unwrap());
+        assert!(ridden.kind().is_ground());
+        // The UAV's radius 0.5 is larger than the UGV's 0.4.
+        assert!((ridden.horizontal_radius() - 0.5).abs() < 1e-9);
+        let beside = Vector3::new(14.25, 3.0, 0.0);
+        assert!(w.point_valid(alone, beside, 0.0));
+        assert!(!w.point_valid(ridden, beside, 0.0), "the rider's arms would touch the pipeline");
+        assert!(w.point_valid(ridden, Vector3::new(14.19, 3.0, 0.0), 0.0));
     }
 
     #[test]
