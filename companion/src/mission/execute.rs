@@ -50,11 +50,11 @@ pub struct MethodRunner {
 }
 
 impl MethodRunner {
-    /// The autopilot's position of the UAV is the centre of its body (the SITL
-    /// checks collisions around it, as the planners do), so the offset is zero;
-    /// it is kept as the one place to change for a vehicle that reports otherwise.
+    /// From the autopilot's position of the UAV (the point it stands on, 0 m up
+    /// on the ground, as ArduPilot and our SITL report it) to the planners'
+    /// reference point, the centre of its ball.
     fn centre_offset(&self) -> Vector3<f64> {
-        Vector3::zeros()
+        Vector3::new(0.0, 0.0, self.geometry.uav.radius)
     }
 
     /// The UAV's planning reference point from its autopilot position.
@@ -138,7 +138,7 @@ impl MethodRunner {
                 let here = self.uav_centre(self.position()?);
                 let planned = plan_path(&self.world, RobotKind::Uav, here.sup(&g.on_deck(here)), g.grip_point, &self.options)?;
                 let path = self.uav_setpoints(&planned.waypoints);
-                let altitude = path.get(1).map_or(g.grip_point.z, |p| p.z).max(here.z + 0.5);
+                let altitude = path.get(1).map_or(g.grip_point.z, |p| p.z).max(here.z - self.centre_offset().z + 0.5);
                 vec![Primitive::TakeOffFromDeck { altitude_m: altitude }, Primitive::FlyPath { path }]
             }
             GripValve => vec![Primitive::GripValve { grip_point: g.grip_point - self.centre_offset(), settle_s: g.uav.manipulation.grip_duration_s + GRIP_MARGIN_S }],

@@ -11,6 +11,8 @@ use crate::vehicle::{LandedState, Telemetry, VehicleError};
 const LINE_UP_ABOVE_M: f64 = 1.5;
 /// Horizontal error allowed before descending onto the deck.
 const LINE_UP_TOLERANCE_M: f64 = 0.2;
+/// How close over its set-down point the carried UGV must hang before it is lowered.
+const SET_DOWN_TOLERANCE_M: f64 = 0.1;
 /// The line-up must hold this long (vehicle time), so a moving deck is followed first.
 const LINE_UP_HOLD_S: f64 = 1.0;
 
@@ -131,6 +133,24 @@ pub(super) async fn take_off_from_deck(ctx: &Ctx, altitude_m: f64) -> Result<(),
     ctx.report(0.0, "taking off from the deck");
     action.takeoff(altitude_m).await?;
     climb(ctx, from_z, altitude_m).await
+}
+
+/// Lifts the gripped UGV (a take-off from where it stands, as an autopilot will
+/// not leave the ground on position targets alone) and flies it along `path`.
+pub(super) async fn carry(ctx: &Ctx, path: Vec<Vector3<f64>>) -> Result<(), PrimitiveError> {
+    let t = first_position(ctx).await?;
+    if t.landed != LandedState::InAir {
+        let here_z = t.position_m().map(|p| p.z).unwrap_or(0.0);
+        let altitude_m = path.get(1).map_or(here_z, |p| p.z).max(here_z + 0.5);
+        take_off_from_deck(ctx, altitude_m).await?;
+    }
+    let end = path.last().copied();
+    super::flight::follow(ctx, path, false, "carrying").await?;
+    // The set-down point was planned clear of the obstacle; arriving roughly is not enough.
+    match end {
+        Some(end) => super::flight::hold_at(ctx, end, SET_DOWN_TOLERANCE_M, 0.5, (99.0, 100.0), "steadying over the set-down point").await,
+        None => Ok(()),
+    }
 }
 
 /// Descends until the carried UGV stands on the ground, then lets go of it.

@@ -131,6 +131,45 @@ pub(super) async fn follow(ctx: &Ctx, path: Vec<Vector3<f64>>, planar: bool, pha
     }
 }
 
+/// Holds a position target at `point` until the vehicle has stayed within
+/// `tolerance_m` of it for `hold_s` of vehicle time, reporting percent within `pct`.
+pub(super) async fn hold_at(
+    ctx: &Ctx,
+    point: Vector3<f64>,
+    tolerance_m: f64,
+    hold_s: f64,
+    pct: (f64, f64),
+    phase: &'static str,
+) -> Result<(), PrimitiveError> {
+    let t = first_position(ctx).await?;
+    ctx.vehicle.setpoints().position(point).await?;
+    let start = (point - position(&t)?).norm().max(0.3);
+    let mut rx = ctx.vehicle.telemetry();
+    let mut steady_since: Option<f64> = None;
+    let mut best = f64::INFINITY;
+    let mut best_at = now_s(&t);
+    loop {
+        let t = rx.borrow_and_update().clone();
+        let err = (point - position(&t)?).norm();
+        ctx.report(pct.0 + (pct.1 - pct.0) * (1.0 - err / start).clamp(0.0, 1.0), phase);
+        if err <= tolerance_m {
+            let since = *steady_since.get_or_insert(now_s(&t));
+            if now_s(&t) - since >= hold_s {
+                return Ok(());
+            }
+        } else {
+            steady_since = None;
+        }
+        if err < best - 0.05 {
+            best = err;
+            best_at = now_s(&t);
+        } else if now_s(&t) - best_at > limits::STALL_S {
+            return Err(PrimitiveError::Stalled { phase, after_s: limits::STALL_S });
+        }
+        next_telemetry(&mut rx).await?;
+    }
+}
+
 /// Lands and waits until the vehicle reports it is on the ground.
 pub(super) async fn land(ctx: &Ctx) -> Result<(), PrimitiveError> {
     let t = first_position(ctx).await?;

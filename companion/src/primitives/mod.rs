@@ -44,7 +44,7 @@ pub enum Primitive {
     /// Grip the UGV while landed on its deck; `settle_s` (vehicle time, e.g. the scenario's
     /// perch_duration) lets the grip close before anything else happens.
     Perch { settle_s: f64 },
-    /// Fly a path with the UGV hanging below.
+    /// Lift the gripped UGV (taking off if it stands) and fly a path with it hanging below.
     Carry { path: Vec<Vector3<f64>> },
     /// Descend until the carried UGV stands on the ground, then let go of it (waiting
     /// `settle_s`, e.g. release_duration).
@@ -270,7 +270,7 @@ async fn body(ctx: &Ctx, primitive: Primitive) -> Result<(), PrimitiveError> {
         Primitive::Land => flight::land(ctx).await,
         Primitive::LandOnDeck { deck, ugv_radius_m } => deck::land_on_deck(ctx, deck, ugv_radius_m).await,
         Primitive::Perch { settle_s } => deck::perch(ctx, settle_s).await,
-        Primitive::Carry { path } => flight::follow(ctx, path, false, "carrying").await,
+        Primitive::Carry { path } => deck::carry(ctx, path).await,
         Primitive::SetDownAndRelease { settle_s } => deck::set_down_and_release(ctx, settle_s).await,
         Primitive::TakeOffFromDeck { altitude_m } => deck::take_off_from_deck(ctx, altitude_m).await,
         Primitive::GripValve { grip_point, settle_s } => valve::grip(ctx, grip_point, settle_s).await,

@@ -4,7 +4,7 @@ use std::time::Duration;
 
 use nalgebra::Vector3;
 
-use super::flight::first_position;
+use super::flight::{first_position, hold_at};
 use super::{Ctx, PrimitiveError, limits, next_telemetry};
 use crate::vehicle::{Command, Telemetry};
 use mavlink::dialects::ardupilotmega::MavCmd;
@@ -21,34 +21,9 @@ fn now_s(t: &Telemetry) -> f64 {
 
 /// Holds at `grip_point` until steady, then grips.
 pub(super) async fn grip(ctx: &Ctx, grip_point: Vector3<f64>, settle_s: f64) -> Result<(), PrimitiveError> {
-    let t = first_position(ctx).await?;
+    first_position(ctx).await?;
     ctx.vehicle.action().set_offboard_mode().await?;
-    ctx.vehicle.setpoints().position(grip_point).await?;
-    let start = (grip_point - t.position_m().unwrap_or(grip_point)).norm().max(0.3);
-    let mut rx = ctx.vehicle.telemetry();
-    let mut steady_since: Option<f64> = None;
-    let mut best = f64::INFINITY;
-    let mut best_at = now_s(&t);
-    loop {
-        let t = rx.borrow_and_update().clone();
-        let err = (grip_point - t.position_m().unwrap_or_default()).norm();
-        ctx.report(80.0 * (1.0 - err / start), "holding at the grip point");
-        if err <= GRIP_TOLERANCE_M {
-            let since = *steady_since.get_or_insert(now_s(&t));
-            if now_s(&t) - since >= GRIP_HOLD_S {
-                break;
-            }
-        } else {
-            steady_since = None;
-        }
-        if err < best - 0.05 {
-            best = err;
-            best_at = now_s(&t);
-        } else if now_s(&t) - best_at > limits::STALL_S {
-            return Err(PrimitiveError::Stalled { phase: "holding at the grip point", after_s: limits::STALL_S });
-        }
-        next_telemetry(&mut rx).await?;
-    }
+    hold_at(ctx, grip_point, GRIP_TOLERANCE_M, GRIP_HOLD_S, (0.0, 80.0), "holding at the grip point").await?;
     ctx.report(85.0, "gripping the valve");
     ctx.vehicle.gripper().grab().await?;
     super::deck::settle(ctx, settle_s, 85.0, "closing the grip on the valve").await

@@ -12,7 +12,7 @@ pub mod ugv;
 use std::collections::VecDeque;
 
 use nalgebra::{UnitQuaternion, Vector3};
-use world::{Scenario, Vehicle, VehicleKind};
+use world::{RobotKind, Scenario, Vehicle, VehicleKind};
 
 pub use coupling::{CouplingError, GripTarget, Gripper, Turn, ValveState};
 pub use demand::{Demand, Motion, YawDemand};
@@ -96,6 +96,9 @@ pub enum PhysicsEvent {
 #[derive(Debug, Clone)]
 pub struct World {
     pub scenario: Scenario,
+    /// The obstacles and robot bodies the planners use, so what the SITL calls a
+    /// collision is what they avoid.
+    bodies: std::sync::Arc<world::World>,
     pub vehicles: Vec<VehicleSim>,
     pub valve: ValveState,
     pub now_us: u64,
@@ -135,7 +138,8 @@ impl World {
                 }
             })
             .collect();
-        World { scenario, vehicles, valve: ValveState::default(), now_us: 0, collisions: 0, options, events: VecDeque::new() }
+        let bodies = std::sync::Arc::new(world::World::new(&scenario));
+        World { scenario, bodies, vehicles, valve: ValveState::default(), now_us: 0, collisions: 0, options, events: VecDeque::new() }
     }
 
     pub fn set_demand(&mut self, vehicle: usize, demand: Demand) {
@@ -246,7 +250,7 @@ impl World {
                     self.events.push_back(PhysicsEvent::Released { vehicle: i, target });
                 }
                 Gripper::Holding(GripTarget::Valve) => {
-                    let p = position(&self.vehicles[i].body);
+                    let p = body_centre(&self.vehicles[i]);
                     if (p - self.scenario.valve.grip_point).norm() > VALVE_HOLD_RADIUS_M {
                         self.vehicles[i].gripper = Gripper::Open;
                         self.valve.turn = None;
@@ -289,28 +293,39 @@ impl World {
         }
     }
 
-    /// A vehicle crashes when its body (a sphere of its radius at the body's
-    /// centre) touches an obstacle; it stops and never crashes twice.
+    /// A vehicle crashes when its body touches an obstacle: the planners' robot
+    /// bodies at [`body_centre`] (a copter's ball; a UGV's column; a copter with
+    /// the UGV it carries as one body, and both crash). It stops and never
+    /// crashes twice.
     fn check_collisions(&mut self) {
         for i in 0..self.vehicles.len() {
-            if self.vehicles[i].crashed.is_some() {
+            let v = &self.vehicles[i];
+            if v.crashed.is_some() || v.carried_by.is_some() {
                 continue;
             }
-            let v = &self.vehicles[i];
-            let centre = match &v.body {
-                Body::Copter(c) => c.pos_m,
-                Body::Ugv(u) => u.pos_m + Vector3::z() * (v.spec.deck_height_m * 0.5),
+            let carried = match v.gripper.holding() {
+                Some(GripTarget::Ugv(u)) => Some(u),
+                _ => None,
             };
-            let hit = self.scenario.obstacles.iter().find(|o| o.shape.distance(centre) < v.spec.radius);
-            if let Some(o) = hit {
-                let name = o.name.clone();
+            let kind = match (&v.body, carried) {
+                (Body::Copter(_), None) => RobotKind::Uav,
+                (Body::Copter(_), Some(_)) => RobotKind::UavCarryingUgv,
+                (Body::Ugv(_), _) => RobotKind::Ugv,
+            };
+            let reference = match &v.body {
+                Body::Ugv(u) => u.pos_m,
+                Body::Copter(_) => body_centre(v),
+            };
+            let Ok(robot) = self.bodies.robot(kind) else { continue };
+            let Some(name) = self.bodies.collision_at(robot, reference, 0.0).map(str::to_owned) else { continue };
+            for j in std::iter::once(i).chain(carried) {
                 self.collisions += 1;
-                self.vehicles[i].crashed = Some(name.clone());
-                if let Body::Ugv(u) = &mut self.vehicles[i].body {
+                self.vehicles[j].crashed = Some(name.clone());
+                if let Body::Ugv(u) = &mut self.vehicles[j].body {
                     let p = u.pos_m;
                     u.carried_to(p, Vector3::zeros());
                 }
-                self.events.push_back(PhysicsEvent::Crashed { vehicle: i, obstacle: name });
+                self.events.push_back(PhysicsEvent::Crashed { vehicle: j, obstacle: name.clone() });
             }
         }
     }
@@ -334,7 +349,7 @@ impl World {
         let m = v.spec.manipulation;
         let (target, duration_s) = match v.on_deck {
             Some(d) if c.in_contact => (GripTarget::Ugv(d.ugv), m.perch_duration_s),
-            _ if !c.in_contact && (c.pos_m - grip_point).norm() <= VALVE_GRIP_RADIUS_M => (GripTarget::Valve, m.grip_duration_s),
+            _ if !c.in_contact && (body_centre(v) - grip_point).norm() <= VALVE_GRIP_RADIUS_M => (GripTarget::Valve, m.grip_duration_s),
             _ => return Err(CouplingError::NothingToGrip(VALVE_GRIP_RADIUS_M)),
         };
         self.vehicles[i].gripper = Gripper::Closing { target, done_us: now + secs_to_us(duration_s) };
@@ -422,6 +437,16 @@ impl World {
             Body::Copter(c) => c.attitude,
             Body::Ugv(u) => UnitQuaternion::from_euler_angles(0.0, 0.0, u.yaw_rad),
         }
+    }
+}
+
+/// The centre of a vehicle's body. A position is the point a vehicle stands on
+/// (as an autopilot reports it: 0 m up on the ground), so a copter's ball of
+/// its radius is centred one radius above it, and a UGV's half a deck height.
+pub fn body_centre(v: &VehicleSim) -> Vector3<f64> {
+    match &v.body {
+        Body::Copter(c) => c.pos_m + Vector3::z() * v.spec.radius,
+        Body::Ugv(u) => u.pos_m + Vector3::z() * (v.spec.deck_height_m * 0.5),
     }
 }
 

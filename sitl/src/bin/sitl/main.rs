@@ -51,15 +51,18 @@ Mission extensions (on top of ArduPilot):
     energy_per_m_carrying); the UGV reports its carried position and ignores its setpoints.
     Descend until its wheels touch (the UAV then counts as landed); DO_GRIPPER param2=0
     releases it (only with the UGV on the ground, else FAILED + STATUSTEXT).
-  * Valve: DO_GRIPPER param2=1 while hovering within 0.3 m of valve.grip_point grips the
-    valve (after grip_duration). MAV_CMD_USER_1 (31010) turns it: param1 = degrees (positive =
+  * Valve: DO_GRIPPER param2=1 while hovering with the body's centre (the reported position
+    plus the vehicle's radius up) within 0.3 m of valve.grip_point grips the valve (after
+    grip_duration). MAV_CMD_USER_1 (31010) turns it: param1 = degrees (positive =
     left), param2 = duration s (0 = the scenario's turn_duration); ACCEPTED when started,
     FAILED + STATUSTEXT if not gripped. STATUSTEXT \"Valve turned to N deg\" when done.
   * Telemetry: NAMED_VALUE_FLOAT \"energy\" (scenario units drawn so far) at 2 Hz from every
     vehicle; from the UAV also \"valve_deg\" (2 Hz and on change) and \"grip\" (0 open, 1
     moving, 2 holding the UGV, 3 holding the valve). BATTERY_STATUS.energy_consumed =
     round(energy) hJ.
-  * Crash: touching an obstacle (a sphere of the vehicle's radius) crashes the vehicle:
+  * Positions are the point a vehicle stands on (0 m up on the ground, as ArduPilot reports).
+  * Crash: touching an obstacle (a sphere of the vehicle's radius around the body's centre,
+    one radius above a copter's position) crashes the vehicle:
     STATUSTEXT CRITICAL \"Crash: hit <obstacle>\", it stops and disarms.
 
 Energy: the paper's model by default: energy per metre moved (flying, carrying, driving),
