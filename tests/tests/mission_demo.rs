@@ -1,36 +1,77 @@
-//! The whole stack: `companion demo` starts the real SITL and one `companion run`
-//! per vehicle (separate processes, MAVLink over loopback UDP); they coordinate
-//! and fly the plan. Checked from the files the demo writes.
+//! The whole stack, for each of the paper's three outcomes: `companion demo`
+//! starts the real SITL and one `companion run` per vehicle (separate processes,
+//! MAVLink over loopback UDP); they coordinate and carry out the plan. Checked
+//! from the files the demo writes, against `companion plan` for the same inputs.
 
+use std::path::Path;
 use std::process::Command;
 
-use mission_tests::binary;
+use mission_tests::{binary, python, workspace_root};
 
-#[test]
-fn fly_alone_is_chosen_flown_and_turns_the_valve_when_flying_is_cheap() {
-    let out = std::env::temp_dir().join(format!("mission-demo-fly-{}", std::process::id()));
+/// Runs the demo with `sets` on its own ports and checks what it wrote, the
+/// trajectory plot naming `phases` (comma-separated).
+fn demo_chooses_and_carries_out(sets: &[&str], expected: &str, phases: &str, base_port: u16, coord_port: u16) {
+    let out = std::env::temp_dir().join(format!("mission-demo-{expected}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
+    let set_args: Vec<&str> = sets.iter().flat_map(|s| ["--set", s]).collect();
+
+    let plan = Command::new(binary("companion")).arg("plan").args(&set_args).args(["--format", "json"]).output().unwrap();
+    assert!(plan.status.success(), "{}", String::from_utf8_lossy(&plan.stderr));
+    let plan: serde_json::Value = serde_json::from_slice(&plan.stdout).unwrap();
+    assert_eq!(plan["alternative"]["reach_valve"], expected, "companion plan chose otherwise");
+
     let status = Command::new(binary("companion"))
-        .args(["demo", "--set", "uav.energy_per_m=1", "--speedup", "10", "--timeout", "120"])
-        .args(["--base-port", "31760", "--coord-port", "31600", "--sitl"])
+        .arg("demo")
+        .args(&set_args)
+        .args(["--speedup", "10", "--timeout", "150"])
+        .args(["--base-port", &base_port.to_string(), "--coord-port", &coord_port.to_string(), "--sitl"])
         .arg(binary("sitl"))
         .arg("--out")
         .arg(&out)
         .status()
         .expect("companion demo runs");
-    let logs = out.join("logs");
-    assert!(status.success(), "demo failed; logs in {}", logs.display());
+    assert!(status.success(), "demo failed; its files are in {}", out.display());
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["alternative"]["reach_valve"], "fly_alone", "{summary}");
+    assert_eq!(summary["alternative"], plan["alternative"], "the demo's agents agreed on another plan: {summary}");
     assert_eq!(summary["valve_turned"], true, "{summary}");
     assert_eq!(summary["collisions"], 0, "{summary}");
     let planned = summary["planned_cost"].as_f64().unwrap();
     let measured: f64 = summary["measured_energy"].as_object().unwrap().values().map(|v| v.as_f64().unwrap()).sum();
     assert!((measured - planned).abs() <= 0.15 * planned, "planned {planned}, measured {measured}");
-    for svg in ["trajectories.svg", "map.svg", "schedule.svg"] {
-        let text = std::fs::read_to_string(out.join(svg)).unwrap();
-        assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"), "{svg} is not a whole SVG");
+    assert!(summary["mission_time_s"].as_f64().unwrap() > 0.0);
+    check_svgs(&out, phases);
+    for tlog in ["uav.tlog", "ugv.tlog"] {
+        assert!(out.join(tlog).metadata().unwrap().len() > 1000, "{tlog} is (nearly) empty");
     }
-    assert!(out.join("uav.tlog").metadata().unwrap().len() > 1000);
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Each plot parses as SVG (lxml) and carries the labels a reader looks for.
+fn check_svgs(out: &Path, phases: &str) {
+    let checked = Command::new(python())
+        .arg(workspace_root().join("tests/python/svg_check.py"))
+        .arg(out.join("trajectories.svg"))
+        .arg(format!("uav,ugv,{phases}"))
+        .arg(out.join("map.svg"))
+        .arg("pipeline,valve,uav planned,uav flown")
+        .arg(out.join("schedule.svg"))
+        .arg("uav,ugv,Grip valve")
+        .output()
+        .unwrap();
+    assert!(checked.status.success(), "{}{}", String::from_utf8_lossy(&checked.stdout), String::from_utf8_lossy(&checked.stderr));
+}
+
+#[test]
+fn ride_all_the_way_with_the_reference_energies() {
+    demo_chooses_and_carries_out(&[], "ride_all_the_way", "take-off,land on UGV,drive,grip,turn", 31760, 31600);
+}
+
+#[test]
+fn ride_and_lift_when_carrying_is_cheap() {
+    demo_chooses_and_carries_out(&["uav.energy_per_m_carrying=20"], "ride_and_lift", "take-off,land on UGV,drive,lift,grip,turn", 31860, 31620);
+}
+
+#[test]
+fn fly_alone_when_flying_is_cheap() {
+    demo_chooses_and_carries_out(&["uav.energy_per_m=1"], "fly_alone", "fly to valve,grip,turn", 31960, 31640);
 }

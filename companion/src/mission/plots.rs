@@ -121,10 +121,12 @@ pub fn trajectories_svg(path: &Path, tracks: &[Track], phases: &[Phase]) -> Resu
                 let band_hi = lo + (hi - lo) * (row + 1.0) / rows;
                 let fill = PHASE_FILL[k % PHASE_FILL.len()].mix(0.6);
                 chart.draw_series(std::iter::once(Rectangle::new([(p.start_s, band_lo), (p.end_s, band_hi)], fill.filled())))?;
-                if axis == 0 && p.end_s - p.start_s > t_end * 0.03 {
+                // Every phase is named in the top panel; neighbours step down so short ones stay readable.
+                if axis == 0 {
+                    let step = (band_hi - band_lo) / 4.0;
                     chart.draw_series(std::iter::once(Text::new(
                         format!("{}: {}", p.vehicle, p.label),
-                        (p.start_s, band_hi),
+                        (p.start_s, band_hi - step * (k % 3) as f64),
                         ("sans-serif", 11).into_font().color(&BLACK),
                     )))?;
                 }
