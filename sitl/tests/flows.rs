@@ -201,7 +201,6 @@ fn velocity_setpoint_times_out_after_three_seconds() {
 }
 
 #[test]
-#[ignore = "fails: the strafe does not reach the point; issue 4"]
 fn ugv_strafes_sideways_to_a_point_keeping_its_heading() {
     let mut h = Harness::new();
     h.guided_arm(UGV);
@@ -244,7 +243,6 @@ fn flying_into_a_wall_crashes_and_says_so() {
 /// The whole coupling chain: land on the UGV, ride, perch, lift over the
 /// pipeline, set down, release, then grip and turn the valve.
 #[test]
-#[ignore = "fails: the whole-mission flow does not complete; issue 4"]
 fn ride_perch_lift_release_and_turn_the_valve() {
     let mut h = Harness::new();
     h.set_param(UAV, "DISARM_DELAY", 0.0);
@@ -285,7 +283,7 @@ fn ride_perch_lift_release_and_turn_the_valve() {
     assert!(flown > 100.0 * 3.0, "carrying costs E'_UAV per metre: {flown}");
     // Release in the air is refused.
     assert_eq!(h.command(UAV, MavCmd::MAV_CMD_DO_GRIPPER, [0.0, 0.0, 0., 0., 0., 0., 0.]), 4);
-    assert!(h.said("wheels are on the ground"));
+    assert!(h.said("set the UGV down before release"), "{:?}", h.texts);
     // Set down until the wheels touch, then release.
     assert_eq!(h.command(UAV, MavCmd::MAV_CMD_NAV_LAND, [0.0; 7]), 0);
     h.run_s(8.0);
@@ -300,7 +298,8 @@ fn ride_perch_lift_release_and_turn_the_valve() {
     assert_eq!(h.command(UAV, MavCmd::MAV_CMD_NAV_TAKEOFF, [0., 0., 0., 0., 0., 0., 1.5]), 0);
     h.run_s(5.0);
     assert_eq!(h.command(UAV, MavCmd::MAV_CMD_USER_1, [90.0, 2.0, 0., 0., 0., 0., 0.]), 4, "not gripped yet");
-    let grip = h.sim.world.scenario.valve.grip_point;
+    // The grip point is where the UAV's centre goes: its position is one radius lower.
+    let grip = h.sim.world.scenario.valve.grip_point - Vector3::z() * h.sim.world.vehicles[UAV].spec.radius;
     h.goto(UAV, grip);
     h.run_s(10.0);
     assert!((h.pos(UAV) - grip).norm() < 0.3, "at the grip point: {:?}", h.pos(UAV));
@@ -313,7 +312,7 @@ fn ride_perch_lift_release_and_turn_the_valve() {
     let last_valve = h.named.iter().rev().find(|n| n.1 == "valve_deg").unwrap();
     assert_eq!(last_valve.2, 90.0);
     let s = h.sim.summary();
-    assert!(s.valve_turned && s.valve_deg == 90.0 && s.collisions == 0);
+    assert!(s.valve_turned && s.valve_deg == 90.0 && s.collisions == 0, "{:?}", h.texts);
     let e = s.vehicles["uav"].energy;
     let last_energy = h.named.iter().rev().find(|n| n.0 == UAV && n.1 == "energy").unwrap().2 as f64;
     assert!((last_energy - e).abs() < 60.0, "streamed {last_energy} vs {e}");

@@ -60,15 +60,16 @@ ack = uav.command(mavlink.MAV_CMD_DO_GRIPPER, [0, 0])
 check(ack is not None and ack.result == 0, "release: %s" % ack)
 check(uav.statustext("released UGV", T(3)) is not None, "released")
 
-# The valve: hover at the grip point (ENU 27, 3, 1.8 = NED 3, 27, -1.8), grip, turn.
+# The valve: hover with the UAV's centre at the grip point (ENU 27, 3, 1.8); the
+# reported position is one radius (0.5 m) lower: NED 3, 27, -1.3. Grip, turn.
 uav.set_mode(4)
 ack = uav.command(mavlink.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, 0, 0, 0, 1.5])
 check(ack is not None and ack.result == 0, "takeoff again: %s" % ack)
 check(uav.recv("LOCAL_POSITION_NED", T(10), lambda q: q.z < -1.35) is not None, "up again")
 ack = uav.command(mavlink.MAV_CMD_USER_1, [90, 2])
 check(ack is not None and ack.result == mavlink.MAV_RESULT_FAILED, "turn without grip must fail: %s" % ack)
-uav.goto_ned(3.0, 27.0, -1.8)
-check(uav.wait_position(3.0, 27.0, -1.8, 0.1, T(15)) is not None, "at the grip point")
+uav.goto_ned(3.0, 27.0, -1.3)
+check(uav.wait_position(3.0, 27.0, -1.3, 0.1, T(15)) is not None, "at the grip point")
 ack = uav.command(mavlink.MAV_CMD_DO_GRIPPER, [0, 1])
 check(ack is not None and ack.result == 0, "grip valve: %s" % ack)
 check(uav.statustext("grabbed valve", T(12)) is not None, "valve gripped")

@@ -200,14 +200,17 @@ fn in_memory() -> BTreeMap<String, Vec<ScheduleEntry>> {
     panic!("in-memory coordination did not finish: {finals:?}");
 }
 
-async fn final_schedule(mut session: AgentSession, initiator: bool) -> Vec<ScheduleEntry> {
+/// Runs `session` to its final schedule and hands the session back: dropping it
+/// at once would silence its link while the other side may still be waiting for
+/// an acknowledgement (a vehicle goes on to execute; a test must linger too).
+async fn final_schedule(mut session: AgentSession, initiator: bool) -> (Vec<ScheduleEntry>, AgentSession) {
     if initiator {
         session.start();
     }
     let deadline = tokio::time::Instant::now() + Duration::from_secs(120);
     loop {
         match tokio::time::timeout_at(deadline, session.next_event()).await {
-            Ok(Ok(Event::FinalSchedule { entries, .. })) => return entries,
+            Ok(Ok(Event::FinalSchedule { entries, .. })) => return (entries, session),
             Ok(Ok(Event::Failed(f))) => panic!("{} failed: {f}", session.agent().name()),
             Ok(Ok(_)) => {}
             Ok(Err(e)) => panic!("session error: {e}"),
@@ -217,14 +220,13 @@ async fn final_schedule(mut session: AgentSession, initiator: bool) -> Vec<Sched
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-#[ignore = "fails in the full suite: one agent reports its peer lost (silent 4 s) after the peer finished; issue 6"]
 async fn same_schedules_over_udp_with_20_percent_loss_as_in_memory() {
     let expected = in_memory();
     let ugv_link = link("ugv", 2, vec![], None).await;
     let relay = LossyRelay::start(0.2, 11, ugv_link.local_addr()).await;
     let uav_link = link("uav", 1, vec![relay.a_side()], None).await;
     // Agents are not Send (their evaluators need not be): drive both from this task.
-    let (uav_final, ugv_final) = tokio::join!(
+    let ((uav_final, _uav), (ugv_final, _ugv)) = tokio::join!(
         final_schedule(AgentSession::new(agent("uav"), uav_link), true),
         final_schedule(AgentSession::new(agent("ugv"), ugv_link), false)
     );

@@ -5,7 +5,6 @@ use std::time::Duration;
 use mission_tests::sitl::{Sitl, run_python, scratch_dir};
 
 #[test]
-#[ignore = "fails: the coupling client's flow does not complete; issue 4"]
 fn sitl_land_ride_perch_lift_release_grip_turn() {
     let dir = scratch_dir("sitl_couplings");
     let summary = dir.join("summary.json");

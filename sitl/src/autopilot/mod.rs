@@ -231,6 +231,11 @@ impl Autopilot {
         if self.kind == VehicleKind::Multicopter {
             self.update_landed(now_us, world);
         }
+        // A carried UGV forgets its target: once set down it holds where it stands
+        // instead of driving back towards a point it was lifted away from.
+        if v.carried_by.is_some() {
+            self.guided = GuidedTarget::Hold { pos_m: self.kin.pos_m, yaw_rad: None };
+        }
         if let GuidedTarget::Velocity { set_us, .. } = self.guided {
             if now_us.saturating_sub(set_us) as f64 > self.tuning.guided_timeout_s * 1e6 {
                 self.guided = GuidedTarget::Hold { pos_m: self.kin.pos_m, yaw_rad: None };

@@ -53,14 +53,16 @@ impl Gripper {
     }
 }
 
-/// Why a gripper or valve request was refused; the text goes out as STATUSTEXT.
+/// Why a gripper or valve request was refused; the text goes out as STATUSTEXT,
+/// so each fits its 50 characters.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CouplingError {
     #[error("Gripper: busy")]
     Busy,
-    #[error("Gripper: nothing to grip (land on a UGV deck, or hover within {0} m of the valve grip point)")]
+    /// Neither landed on a deck nor within this many metres of the valve's grip point.
+    #[error("Gripper: nothing to grip here")]
     NothingToGrip(f64),
-    #[error("Gripper: cannot release the UGV until its wheels are on the ground")]
+    #[error("Gripper: set the UGV down before release")]
     UgvNotOnGround,
     #[error("Valve: not gripped")]
     ValveNotGripped,
@@ -111,6 +113,14 @@ impl ValveState {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_refusal_fits_a_statustext() {
+        use CouplingError::*;
+        for e in [Busy, NothingToGrip(0.3), UgvNotOnGround, ValveNotGripped, ValveTurning, NoGripper, Crashed] {
+            assert!(e.to_string().len() <= 50, "{e}");
+        }
+    }
 
     #[test]
     fn a_turn_moves_linearly_and_completes_once() {
