@@ -61,9 +61,13 @@ struct Seen {
     acks: Vec<(MavCmd, MavResult)>,
 }
 
+/// Reads what has arrived, for at most a few milliseconds: the SITL streams
+/// faster than a blocking read would ever time out, and the caller has a flood to send.
 fn drain(sock: &UdpSocket, seen: &mut Seen) {
     let mut buf = [0u8; 65536];
-    while let Ok(n) = sock.recv(&mut buf) {
+    let until = Instant::now() + Duration::from_millis(5);
+    while Instant::now() < until {
+        let Ok(n) = sock.recv(&mut buf) else { break };
         let mut reader = MavlinkReader::new(&buf[..n]);
         while let Ok((h, msg)) = reader.read_any_message::<MavMessage>() {
             if h.system_id != 1 {
@@ -83,14 +87,13 @@ fn drain(sock: &UdpSocket, seen: &mut Seen) {
 }
 
 #[test]
-#[ignore = "fails: stream rates under the flood below the asserted bound; issue 4"]
 fn sitl_survives_garbage_and_floods_and_keeps_its_rates() {
     let speedup = 10.0;
     let mut sitl = Sitl::start(17000, speedup, &[]);
     let port = sitl.port(0);
     let target = format!("127.0.0.1:{port}");
     let client = UdpSocket::bind("127.0.0.1:0").unwrap();
-    client.set_read_timeout(Some(Duration::from_millis(20))).unwrap();
+    client.set_read_timeout(Some(Duration::from_millis(2))).unwrap();
     client.connect(&target).unwrap();
     client.send(&frame(255, 190, 0, &gcs_heartbeat())).unwrap();
     let streams = MavMessage::REQUEST_DATA_STREAM(REQUEST_DATA_STREAM_DATA {
