@@ -159,12 +159,9 @@ pub struct Manipulation {
 /// Why a scenario was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
-    #[error("cannot read {file}: {source}")]
-    Io {
-        file: String,
-        #[source]
-        source: std::io::Error,
-    },
+    /// The reason is in the message (not a `source`), so it is printed once.
+    #[error("cannot read {file}: {reason}")]
+    Io { file: String, reason: std::io::Error },
     /// A syntax or schema error, or a value that makes no sense, at a place in the file.
     #[error("{file}:{line}:{column}: {message}")]
     Invalid { file: String, line: usize, column: usize, message: String },
@@ -316,7 +313,7 @@ impl Scenario {
     /// Reads a scenario file and applies `--set` overrides before validating.
     pub fn load_with(path: &Path, overrides: &[Override]) -> Result<Scenario, ScenarioError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { file: file.clone(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|reason| ScenarioError::Io { file: file.clone(), reason })?;
         Scenario::parse_with(&text, &file, overrides)
     }
 

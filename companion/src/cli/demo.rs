@@ -44,7 +44,7 @@ pub struct DemoArgs {
 /// Entry point of `companion demo`: 0 when the valve was turned without a
 /// collision, 2 on bad input (nothing is written then), 1 otherwise.
 pub fn main(args: DemoArgs) -> ExitCode {
-    super::init_tracing();
+    super::init_tracing_or("error");
     let prepared = (|| -> Result<_, mission::MissionError> {
         let scenario = Scenario::load_or_builtin(args.scenario.as_deref(), &args.overrides)?;
         let tree = mission::load_mission(None)?;

@@ -58,11 +58,11 @@ pub struct PathArgs {
 }
 
 pub fn main(args: PathArgs) -> ExitCode {
-    super::init_tracing();
+    super::init_tracing_or("error");
     let scenario = match Scenario::load_or_builtin(args.scenario.as_deref(), &args.overrides) {
         Ok(s) => s,
         Err(e) => {
-            eprintln!("companion path: {e}");
+            eprintln!("error: {e}");
             return ExitCode::from(2);
         }
     };
@@ -88,7 +88,7 @@ pub fn main(args: PathArgs) -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("companion path: {e}");
+            eprintln!("error: {e}");
             ExitCode::from(1)
         }
     }

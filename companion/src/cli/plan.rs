@@ -36,10 +36,10 @@ pub struct PlanArgs {
     pub format: Format,
 }
 
-/// Entry point of `companion plan`: exit 0 with the plan, 2 on bad input, 1 when
-/// the agents cannot agree.
+/// Entry point of `companion plan`: exit 0 with the plan, 2 on bad input (an
+/// unreachable valve included), 1 when the agents cannot agree.
 pub fn main(args: PlanArgs) -> ExitCode {
-    super::init_tracing();
+    super::init_tracing_or("error");
     let loaded = (|| -> Result<_, mission::MissionError> {
         let scenario = Scenario::load_or_builtin(args.scenario.as_deref(), &args.overrides)?;
         let tree = mission::load_mission(args.mission.as_deref())?;
@@ -67,7 +67,7 @@ pub fn main(args: PlanArgs) -> ExitCode {
             }
             ExitCode::SUCCESS
         }
-        Err(e @ (mission::MissionError::Geometry(_) | mission::MissionError::NoVehicle { .. })) => {
+        Err(e @ (mission::MissionError::Geometry(_) | mission::MissionError::NoVehicle { .. } | mission::MissionError::Unreachable(_))) => {
             eprintln!("error: {e}");
             ExitCode::from(2)
         }

@@ -117,10 +117,10 @@ pub struct Companion {
 impl Companion {
     /// Loads the scenario, opens the links and starts the vehicle driver (must run inside tokio).
     pub fn start(args: &VehicleArgs) -> anyhow::Result<Companion> {
-        let scenario = Scenario::load_or_builtin(args.scenario.as_deref(), &args.overrides).context("loading the scenario")?;
+        let scenario = Scenario::load_or_builtin(args.scenario.as_deref(), &args.overrides).map_err(|e| super::BadInput(e.to_string()))?;
         let Some(index) = scenario.vehicle_index(&args.vehicle) else {
             let names: Vec<&str> = scenario.vehicles.iter().map(|v| v.name.as_str()).collect();
-            bail!("no vehicle {:?} in scenario {:?} (it has: {})", args.vehicle, scenario.name, names.join(", "));
+            return Err(super::BadInput(format!("no vehicle {:?} in scenario {:?} (it has: {})", args.vehicle, scenario.name, names.join(", "))).into());
         };
         let kind = scenario.vehicles[index].kind;
         let port = args.base_port as usize + 10 * index;
@@ -268,11 +268,11 @@ async fn run_mission(companion: &Companion, args: &RunArgs) -> anyhow::Result<()
     use crate::mission;
     if let Some(goal) = &args.mission.goal {
         if goal != "valve" {
-            bail!("unknown goal {goal:?}: this companion knows the `valve` mission");
+            return Err(super::BadInput(format!("unknown goal {goal:?}: this companion knows the `valve` mission")).into());
         }
     }
-    let tree = mission::load_mission(args.mission.mission_file.as_deref())?;
-    let criteria = mission::load_criteria(args.mission.criteria.as_deref())?;
+    let tree = mission::load_mission(args.mission.mission_file.as_deref()).map_err(|e| super::BadInput(e.to_string()))?;
+    let criteria = mission::load_criteria(args.mission.criteria.as_deref()).map_err(|e| super::BadInput(e.to_string()))?;
     let sysid = args.vehicle.sysid.unwrap_or(companion.scenario.vehicle_index(&companion.vehicle_name).unwrap_or(0) as u8 + 1);
     let link = crate::coordination::start_link(&args.coordination, &companion.vehicle_name, sysid).await.context("starting the coordination link")?;
     let deck = deck_source(companion, args);

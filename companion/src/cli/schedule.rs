@@ -34,18 +34,18 @@ fn read(path: &PathBuf) -> Result<String, String> {
 }
 
 pub fn main(args: ScheduleArgs) -> ExitCode {
-    super::init_tracing();
+    super::init_tracing_or("error");
     let mission = match read(&args.file) {
         Ok(s) => s,
         Err(e) => {
-            eprintln!("{e}");
+            eprintln!("error: {e}");
             return ExitCode::from(2);
         }
     };
     let criteria = match args.criteria.as_ref().map(read).transpose() {
         Ok(c) => c,
         Err(e) => {
-            eprintln!("{e}");
+            eprintln!("error: {e}");
             return ExitCode::from(2);
         }
     };
@@ -61,7 +61,7 @@ pub fn main(args: ScheduleArgs) -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("{e}");
+            eprintln!("error: {e}");
             ExitCode::from(e.exit_code())
         }
     }

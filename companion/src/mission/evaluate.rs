@@ -20,8 +20,9 @@ pub struct VehicleEvaluator {
     options: PlanOptions,
     /// Where the vehicle is now (its planning reference point).
     position: Vector3<f64>,
-    /// Costings by label, so repeated questions plan once.
-    cache: HashMap<String, Option<Costing>>,
+    /// Costings by label, so repeated questions plan once; the reason when a
+    /// method cannot be done.
+    cache: HashMap<String, Result<Costing, String>>,
 }
 
 impl VehicleEvaluator {
@@ -32,19 +33,25 @@ impl VehicleEvaluator {
     /// The costing of a method by label (planned on first use).
     pub fn costing(&mut self, label: &str) -> Option<&Costing> {
         if !self.cache.contains_key(label) {
-            let c = Behaviour::of_label(label).and_then(|b| {
-                let coster = Coster { world: &self.world, geometry: &self.geometry, options: self.options.clone() };
-                match coster.cost(b, self.position) {
-                    Ok(c) => Some(c),
-                    Err(e) => {
+            let c = match Behaviour::of_label(label) {
+                None => Err("no behaviour of that name".to_string()),
+                Some(b) => {
+                    let coster = Coster { world: &self.world, geometry: &self.geometry, options: self.options.clone() };
+                    coster.cost(b, self.position).map_err(|e| {
                         tracing::info!(vehicle = %self.vehicle, method = label, "cannot do this method: {e}");
-                        None
-                    }
+                        e.to_string()
+                    })
                 }
-            });
+            };
             self.cache.insert(label.to_string(), c);
         }
-        self.cache.get(label).and_then(|c| c.as_ref())
+        self.cache.get(label).and_then(|c| c.as_ref().ok())
+    }
+
+    /// Why the method `label` cannot be done, if it cannot.
+    pub fn why_not(&mut self, label: &str) -> Option<String> {
+        self.costing(label);
+        self.cache.get(label).and_then(|c| c.as_ref().err().cloned())
     }
 }
 

@@ -39,6 +39,9 @@ pub enum MissionError {
     UnknownBehaviour { mission: String, label: String },
     #[error("coordination failed: {0}")]
     Coordination(String),
+    /// No alternative of the mission can be done in this scenario.
+    #[error("the valve cannot be reached: {0}")]
+    Unreachable(String),
 }
 
 fn read(path: &Path) -> Result<String, MissionError> {

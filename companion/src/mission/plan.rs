@@ -62,10 +62,32 @@ fn no_vehicle(scenario: &Scenario, tree: &Tree, agent: &str) -> MissionError {
     }
 }
 
+/// Why no alternative works: each impossible method with its reason, on one line.
+fn why_unreachable(scenario: &Scenario, tree: &Tree, options: &PlanOptions) -> Result<String, MissionError> {
+    let mut reasons = Vec::new();
+    for agent in &tree.agents {
+        let v = scenario.vehicle(agent).ok_or_else(|| no_vehicle(scenario, tree, agent))?;
+        let mut ev = evaluator_for(scenario, agent, v.start, options)?;
+        let own = tree.methods_in_order().into_iter().filter(|&id| tree.method(id).is_some_and(|m| m.agents.iter().any(|a| a == agent)));
+        for id in own {
+            let label = &tree.node(id).label;
+            if let Some(why) = ev.why_not(label) {
+                reasons.push(format!("{label}: {why}"));
+            }
+        }
+    }
+    Ok(if reasons.is_empty() { "no alternative gives the mission quality".into() } else { reasons.join("; ") })
+}
+
 /// Coordinates the agents of `tree` in-process and rates every alternative.
 pub fn plan(scenario: &Scenario, tree: &Tree, criteria: &Criteria, options: &PlanOptions) -> Result<MissionPlan, MissionError> {
-    let mut report = taems::sim::coordinate(tree, criteria, evaluators(scenario, tree, options)?, BusConfig::default())
-        .map_err(|e| MissionError::Coordination(e.to_string()))?;
+    let mut report = match taems::sim::coordinate(tree, criteria, evaluators(scenario, tree, options)?, BusConfig::default()) {
+        Ok(r) => r,
+        Err(taems::sim::SimError::Failed { failure: taems::gpgp::Failure::NoAlternative(_), .. }) => {
+            return Err(MissionError::Unreachable(why_unreachable(scenario, tree, options)?));
+        }
+        Err(e) => return Err(MissionError::Coordination(e.to_string())),
+    };
     let mut evs = evaluators(scenario, tree, options)?;
     let stats = taems::sim::estimated_stats(tree, &mut evs);
     let rated: Vec<RatedAlternative> =

@@ -139,7 +139,9 @@ fn main() {
     };
     if let Err(e) = rt.block_on(run(cli)) {
         eprintln!("sitl: {e:#}");
-        std::process::exit(1);
+        // A bad scenario file or --set is the user's input: 2, as for bad flags.
+        let bad_input = e.chain().any(|c| c.is::<world::ScenarioError>());
+        std::process::exit(if bad_input { 2 } else { 1 });
     }
 }
 
