@@ -281,7 +281,7 @@ fn write_outputs(cfg: &DemoConfig, staging: &Path, scenario: &Scenario, plan: &M
         .map(|p| plots::Phase { start_s: p.start_s - t0, end_s: p.end_s - t0, ..p.clone() })
         .collect();
     plots::trajectories_svg(&staging.join("trajectories.svg"), &tracks, &phases)?;
-    let planned: Vec<(String, Vec<[f64; 3]>)> = plan.paths.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+    let planned: Vec<(String, Vec<super::plan::Leg>)> = plan.paths.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
     plots::map_svg(&staging.join("map.svg"), scenario, &planned, &tracks)?;
     let schedules: BTreeMap<String, Vec<Slot>> = plan
         .report

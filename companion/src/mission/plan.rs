@@ -22,9 +22,9 @@ use super::MissionError;
 pub struct MissionPlan {
     #[serde(flatten)]
     pub report: Report,
-    /// Each vehicle's planned path for the chosen plan, in schedule order (local ENU).
+    /// Each vehicle's planned motions for the chosen plan, one leg each, in schedule order (local ENU).
     #[serde(skip)]
-    pub paths: BTreeMap<String, Vec<[f64; 3]>>,
+    pub paths: BTreeMap<String, Vec<Leg>>,
 }
 
 /// Distance the mission keeps from obstacles beyond the bodies themselves, so
@@ -97,28 +97,32 @@ pub fn plan(scenario: &Scenario, tree: &Tree, criteria: &Criteria, options: &Pla
     Ok(MissionPlan { report, paths })
 }
 
-/// The motions of each vehicle's final schedule, joined into one path per vehicle.
-pub fn planned_paths(scenario: &Scenario, report: &Report, options: &PlanOptions) -> Result<BTreeMap<String, Vec<[f64; 3]>>, MissionError> {
+/// One planned motion's waypoints (local ENU).
+pub type Leg = Vec<[f64; 3]>;
+
+/// The motions of each vehicle's final schedule, one leg per motion (a UAV that
+/// rides between two of its legs does not fly the gap).
+pub fn planned_paths(scenario: &Scenario, report: &Report, options: &PlanOptions) -> Result<BTreeMap<String, Vec<Leg>>, MissionError> {
     let world = World::new(scenario);
     let geometry = MissionGeometry::new(scenario, &world)?;
     let coster = Coster { world: &world, geometry: &geometry, options: options.clone() };
     let mut out = BTreeMap::new();
     for (agent, entries) in &report.final_ {
         let Some(v) = scenario.vehicle(agent) else { continue };
-        let mut path: Vec<[f64; 3]> = Vec::new();
+        let mut legs: Vec<Leg> = Vec::new();
         let mut at = v.start;
         for e in entries {
             let Some(b) = Behaviour::of_label(&e.label) else { continue };
             if let Ok(c) = coster.cost(b, at) {
                 if let Some(m) = c.motion {
-                    path.extend(m.waypoints.iter().map(|p| [p.x, p.y, p.z]));
+                    legs.push(m.waypoints.iter().map(|p| [p.x, p.y, p.z]).collect());
                     if let Some(last) = m.waypoints.last() {
                         at = *last;
                     }
                 }
             }
         }
-        out.insert(agent.clone(), path);
+        out.insert(agent.clone(), legs);
     }
     Ok(out)
 }
@@ -197,7 +201,7 @@ mod tests {
         // The ride: about 148 m driven at E_UGV 1 plus the UAV's short hops at E_UAV 15.
         let ride = all.iter().find(|a| a.alternative.get("reach_valve").map(String::as_str) == Some("ride_all_the_way")).unwrap();
         assert!(ride.cost > 147.6 && ride.cost < 300.0, "{}", ride.cost);
-        assert!(p.paths["ugv"].len() >= 2);
+        assert!(p.paths["ugv"].iter().map(Vec::len).sum::<usize>() >= 2);
     }
 
     #[test]

@@ -145,7 +145,7 @@ pub fn trajectories_svg(path: &Path, tracks: &[Track], phases: &[Phase]) -> Resu
 }
 
 /// Top view of the yard: obstacles, the valve, and each vehicle's planned and flown paths.
-pub fn map_svg(path: &Path, scenario: &Scenario, planned: &[(String, Vec<[f64; 3]>)], flown: &[Track]) -> Result<(), PlotError> {
+pub fn map_svg(path: &Path, scenario: &Scenario, planned: &[(String, Vec<Vec<[f64; 3]>>)], flown: &[Track]) -> Result<(), PlotError> {
     let (min, max) = (scenario.bounds.min, scenario.bounds.max);
     let (w, h) = (max.x - min.x, max.y - min.y);
     let px_per_m = (1000.0 / h).min(700.0 / w);
@@ -160,6 +160,9 @@ pub fn map_svg(path: &Path, scenario: &Scenario, planned: &[(String, Vec<[f64; 3
             .right_y_label_area_size(110)
             .build_cartesian_2d(min.x..max.x, min.y..max.y)?;
         chart.configure_mesh().x_desc("x (east) [m]").y_desc("y (north) [m]").light_line_style(WHITE.mix(0.0)).draw()?;
+        // Label places taken so far: obstacles side by side (a pipeline on its
+        // supports) get their names one under the other, not on top of each other.
+        let mut placed: Vec<(f64, f64)> = Vec::new();
         for o in &scenario.obstacles {
             let (lo, hi) = o.shape.aabb();
             let fill = match o.shape {
@@ -167,8 +170,13 @@ pub fn map_svg(path: &Path, scenario: &Scenario, planned: &[(String, Vec<[f64; 3
                 Shape::Cylinder { .. } => RGBColor(90, 90, 160).mix(0.6),
             };
             chart.draw_series(std::iter::once(Rectangle::new([(lo.x, lo.y), (hi.x, hi.y)], fill.filled())))?;
-            let label_y = (lo.y + hi.y) / 2.0;
-            chart.draw_series(std::iter::once(Text::new(o.name.clone(), (hi.x + 0.3, label_y), ("sans-serif", 11))))?;
+            let label_x = hi.x + 0.3;
+            let mut label_y = (lo.y + hi.y) / 2.0;
+            while placed.iter().any(|&(x, y)| (x - label_x).abs() < 4.0 && (y - label_y).abs() < 1.5) {
+                label_y -= 1.5;
+            }
+            placed.push((label_x, label_y));
+            chart.draw_series(std::iter::once(Text::new(o.name.clone(), (label_x, label_y), ("sans-serif", 11))))?;
         }
         let v = scenario.valve.handle;
         chart.draw_series(std::iter::once(Circle::new((v.x, v.y), 6, RED.filled())))?;
@@ -176,11 +184,13 @@ pub fn map_svg(path: &Path, scenario: &Scenario, planned: &[(String, Vec<[f64; 3
         for (i, veh) in scenario.vehicles.iter().enumerate() {
             let c = color_of(i);
             chart.draw_series(std::iter::once(Circle::new((veh.start.x, veh.start.y), 5, c.filled())))?;
-            if let Some((_, pts)) = planned.iter().find(|(n, _)| *n == veh.name) {
-                chart
-                    .draw_series(DashedLineSeries::new(pts.iter().map(|p| (p[0], p[1])), 6, 4, c.stroke_width(2)))?
-                    .label(format!("{} planned", veh.name))
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(1)));
+            if let Some((_, legs)) = planned.iter().find(|(n, _)| *n == veh.name) {
+                for (k, leg) in legs.iter().enumerate() {
+                    let drawn = chart.draw_series(DashedLineSeries::new(leg.iter().map(|p| (p[0], p[1])), 6, 4, c.stroke_width(2)))?;
+                    if k == 0 {
+                        drawn.label(format!("{} planned", veh.name)).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(1)));
+                    }
+                }
             }
             if let Some(t) = flown.iter().find(|t| t.vehicle == veh.name) {
                 chart
@@ -194,13 +204,21 @@ pub fn map_svg(path: &Path, scenario: &Scenario, planned: &[(String, Vec<[f64; 3
     })
 }
 
-/// A Gantt chart: one row per agent, one bar per scheduled method, slack hatched grey.
+/// A Gantt chart: one row per agent, one bar per scheduled method, slack grey.
+/// A bar wide enough carries its name and times; a narrower one its number,
+/// which the key below the chart spells out, so short bars never overlap.
 pub fn schedule_svg(path: &Path, title: &str, schedules: &BTreeMap<String, Vec<Slot>>) -> Result<(), PlotError> {
+    const WIDTH: u32 = 1200;
+    const KEY_LINE_PX: u32 = 16;
+    const KEY_CHARS: usize = 150;
     let t_end = schedules.values().flatten().map(|s| s.end).fold(1.0, f64::max);
     let rows = schedules.len().max(1);
-    write_svg(path, (1200, 120 + 110 * rows as u32), |root| {
+    let key = schedule_key(schedules, KEY_CHARS);
+    let chart_h = 120 + 110 * rows as u32;
+    write_svg(path, (WIDTH, chart_h + KEY_LINE_PX * (key.len() as u32 + 1)), |root| {
         root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(root)
+        let (top, bottom) = root.split_vertically(chart_h);
+        let mut chart = ChartBuilder::on(&top)
             .caption(title, ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(30)
@@ -217,28 +235,64 @@ pub fn schedule_svg(path: &Path, title: &str, schedules: &BTreeMap<String, Vec<S
             })
             .disable_y_mesh()
             .draw()?;
+        let px_per_s = chart.plotting_area().dim_in_pixel().0 as f64 / (t_end * 1.02);
         for (row, (_agent, slots)) in schedules.iter().enumerate() {
             let (y0, y1) = (row as f64 + 0.15, row as f64 + 0.85);
             for (k, s) in slots.iter().enumerate() {
                 let end = if s.end - s.start < t_end * 0.002 { s.start + t_end * 0.002 } else { s.end };
-                let (fill, text) = if s.label == "slack" {
-                    (RGBColor(200, 200, 200).mix(0.5), "slack".to_string())
-                } else {
-                    (PHASE_FILL[k % PHASE_FILL.len()].mix(1.0), s.name.clone())
-                };
+                let fill = if s.label == SLACK { RGBColor(200, 200, 200).mix(0.5) } else { PHASE_FILL[k % PHASE_FILL.len()].mix(1.0) };
                 chart.draw_series(std::iter::once(Rectangle::new([(s.start, y0), (end, y1)], fill.filled())))?;
                 chart.draw_series(std::iter::once(Rectangle::new([(s.start, y0), (end, y1)], BLACK.stroke_width(1))))?;
-                // Alternate label heights so neighbouring short bars stay readable.
-                let ty = if k % 2 == 0 { y1 - 0.05 } else { (y0 + y1) / 2.0 };
-                chart.draw_series(std::iter::once(Text::new(
-                    format!("{text} ({:.0}–{:.0})", s.start, s.end),
-                    (s.start, ty),
-                    ("sans-serif", 11).into_font().color(&BLACK),
-                )))?;
+                let full = slot_text(k, s);
+                let bar_px = (s.end - s.start) * px_per_s;
+                let text = if bar_px >= text_px(&full) {
+                    full
+                } else if bar_px >= text_px(&format!("{}", k + 1)) {
+                    format!("{}", k + 1)
+                } else {
+                    continue;
+                };
+                chart.draw_series(std::iter::once(Text::new(text, (s.start, (y0 + y1) / 2.0), ("sans-serif", 11).into_font().color(&BLACK))))?;
             }
+        }
+        for (i, line) in key.iter().enumerate() {
+            bottom.draw(&Text::new(line.clone(), (16, (KEY_LINE_PX as usize * i) as i32), ("sans-serif", 12).into_font().color(&BLACK)))?;
         }
         Ok(())
     })
+}
+
+/// The slack label used by the schedulers.
+const SLACK: &str = "slack";
+
+/// A bar's full label: its number, name and times.
+fn slot_text(k: usize, s: &Slot) -> String {
+    let name = if s.label == SLACK { SLACK } else { s.name.as_str() };
+    format!("{} {name} ({:.0}–{:.0} s)", k + 1, s.start, s.end)
+}
+
+/// About how wide `text` is at 11 px sans-serif, with a little room.
+fn text_px(text: &str) -> f64 {
+    6.2 * text.chars().count() as f64 + 6.0
+}
+
+/// The key under the chart: each agent's bars by number, wrapped at `width` characters.
+fn schedule_key(schedules: &BTreeMap<String, Vec<Slot>>, width: usize) -> Vec<String> {
+    let mut lines = Vec::new();
+    for (agent, slots) in schedules {
+        // SVG collapses runs of spaces, so items are set apart by a middle dot.
+        let mut line = format!("{agent}:");
+        for (k, s) in slots.iter().enumerate() {
+            let item = slot_text(k, s);
+            if line.chars().count() + item.chars().count() + 3 > width {
+                lines.push(std::mem::replace(&mut line, format!("{agent} (cont.):")));
+            }
+            line.push_str(if line.ends_with(':') { " " } else { " · " });
+            line.push_str(&item);
+        }
+        lines.push(line);
+    }
+    lines
 }
 
 #[cfg(test)]
@@ -264,7 +318,7 @@ mod tests {
             Phase { vehicle: "ugv".into(), label: "drive".into(), start_s: 5.0, end_s: 40.0 },
         ];
         trajectories_svg(&dir.join("t.svg"), &tracks, &phases).unwrap();
-        map_svg(&dir.join("m.svg"), &s, &[("ugv".into(), vec![[3.0, 3.0, 0.0], [26.5, 3.0, 0.0]])], &tracks).unwrap();
+        map_svg(&dir.join("m.svg"), &s, &[("ugv".into(), vec![vec![[3.0, 3.0, 0.0], [26.5, 3.0, 0.0]]])], &tracks).unwrap();
         let mut sched = BTreeMap::new();
         sched.insert("uav".to_string(), vec![
             Slot { label: "a".into(), name: "Land on UGV".into(), start: 0.0, end: 2.0 },
