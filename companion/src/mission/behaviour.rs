@@ -200,7 +200,7 @@ impl Coster<'_> {
     /// The carried hop's waypoints (UAV centre), over the obstacle.
     fn hop(&self) -> Result<Vec<Vector3<f64>>, CostingError> {
         let lift = self.geometry.lift.as_ref().ok_or(CostingError::NothingToLift)?;
-        Ok(carry_hop(self.world, lift.pick_up, lift.set_down, &self.options)?.waypoints)
+        lift.hops.get_or_plan(&self.options, || Ok(carry_hop(self.world, lift.pick_up, lift.set_down, &self.options)?.waypoints))
     }
 
     /// A climb from the floor (if the UAV is on it) and a planned path to `to`.

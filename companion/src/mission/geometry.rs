@@ -39,6 +39,38 @@ pub struct Lift {
     /// The UAV's centre over `pick_up` and `set_down` with the UGV's wheels on the floor.
     pub carry_from: Vector3<f64>,
     pub carry_to: Vector3<f64>,
+    /// Carried hops already planned (the carry and the set-down both need it,
+    /// and every alternative is costed more than once).
+    pub hops: HopCache,
+}
+
+/// Planned hops by the options they were planned with, shared by every clone
+/// of the geometry (each agent's evaluator and runner holds one). Not part of
+/// what a lift is: two lifts with the same points are equal whatever is cached.
+#[derive(Debug, Default, Clone)]
+pub struct HopCache(std::sync::Arc<std::sync::Mutex<Vec<(world::PlanOptions, Vec<Vector3<f64>>)>>>);
+
+impl PartialEq for HopCache {
+    fn eq(&self, _: &HopCache) -> bool {
+        true
+    }
+}
+
+impl HopCache {
+    /// The hop planned with `options`, planning it with `plan` the first time.
+    pub fn get_or_plan<E>(&self, options: &world::PlanOptions, plan: impl FnOnce() -> Result<Vec<Vector3<f64>>, E>) -> Result<Vec<Vector3<f64>>, E> {
+        if let Some((_, hop)) = self.entries().iter().find(|(o, _)| o == options) {
+            return Ok(hop.clone());
+        }
+        let hop = plan()?;
+        self.entries().push((options.clone(), hop.clone()));
+        Ok(hop)
+    }
+
+    /// The entries; a panic elsewhere while holding the lock leaves them usable.
+    fn entries(&self) -> std::sync::MutexGuard<'_, Vec<(world::PlanOptions, Vec<Vector3<f64>>)>> {
+        self.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -60,6 +92,7 @@ impl MissionGeometry {
                 carry_from: carry_point_over(world, b.front_point)?,
                 carry_to: carry_point_over(world, b.far_point)?,
                 obstacle: b.obstacle,
+                hops: HopCache::default(),
                 pick_up: b.front_point,
                 set_down: b.far_point,
             }),

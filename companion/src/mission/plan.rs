@@ -39,19 +39,32 @@ pub fn default_plan_options() -> PlanOptions {
 
 /// One evaluator per agent of `tree`, each from its vehicle of `scenario`, at its start.
 pub fn evaluators(scenario: &Scenario, tree: &Tree, options: &PlanOptions) -> Result<BTreeMap<String, Box<dyn Evaluator>>, MissionError> {
+    evaluators_on(scenario, tree, options, &mission_geometry(scenario)?)
+}
+
+/// As [`evaluators`], on a geometry made beforehand (its clones share what they plan).
+fn evaluators_on(scenario: &Scenario, tree: &Tree, options: &PlanOptions, geometry: &MissionGeometry) -> Result<BTreeMap<String, Box<dyn Evaluator>>, MissionError> {
     let mut out: BTreeMap<String, Box<dyn Evaluator>> = BTreeMap::new();
     for agent in &tree.agents {
         let v = scenario.vehicle(agent).ok_or_else(|| no_vehicle(scenario, tree, agent))?;
-        out.insert(agent.clone(), Box::new(evaluator_for(scenario, agent, v.start, options)?));
+        out.insert(agent.clone(), Box::new(evaluator_on(scenario, agent, v.start, options, geometry)));
     }
     Ok(out)
 }
 
+/// The mission's points on `scenario`.
+pub fn mission_geometry(scenario: &Scenario) -> Result<MissionGeometry, MissionError> {
+    Ok(MissionGeometry::new(scenario, &World::new(scenario))?)
+}
+
 /// The evaluator of one vehicle's agent, with the vehicle at `position`.
 pub fn evaluator_for(scenario: &Scenario, agent: &str, position: Vector3<f64>, options: &PlanOptions) -> Result<VehicleEvaluator, MissionError> {
-    let world = World::new(scenario);
-    let geometry = MissionGeometry::new(scenario, &world)?;
-    Ok(VehicleEvaluator::new(agent, world, geometry, options.clone(), position))
+    Ok(evaluator_on(scenario, agent, position, options, &mission_geometry(scenario)?))
+}
+
+/// As [`evaluator_for`], on a geometry made beforehand.
+pub fn evaluator_on(scenario: &Scenario, agent: &str, position: Vector3<f64>, options: &PlanOptions, geometry: &MissionGeometry) -> VehicleEvaluator {
+    VehicleEvaluator::new(agent, World::new(scenario), geometry.clone(), options.clone(), position)
 }
 
 fn no_vehicle(scenario: &Scenario, tree: &Tree, agent: &str) -> MissionError {
@@ -81,19 +94,21 @@ fn why_unreachable(scenario: &Scenario, tree: &Tree, options: &PlanOptions) -> R
 
 /// Coordinates the agents of `tree` in-process and rates every alternative.
 pub fn plan(scenario: &Scenario, tree: &Tree, criteria: &Criteria, options: &PlanOptions) -> Result<MissionPlan, MissionError> {
-    let mut report = match taems::sim::coordinate(tree, criteria, evaluators(scenario, tree, options)?, BusConfig::default()) {
+    // One geometry for every stage, so the carried hop is planned once.
+    let geometry = mission_geometry(scenario)?;
+    let mut report = match taems::sim::coordinate(tree, criteria, evaluators_on(scenario, tree, options, &geometry)?, BusConfig::default()) {
         Ok(r) => r,
         Err(taems::sim::SimError::Failed { failure: taems::gpgp::Failure::NoAlternative(_), .. }) => {
             return Err(MissionError::Unreachable(why_unreachable(scenario, tree, options)?));
         }
         Err(e) => return Err(MissionError::Coordination(e.to_string())),
     };
-    let mut evs = evaluators(scenario, tree, options)?;
+    let mut evs = evaluators_on(scenario, tree, options, &geometry)?;
     let stats = taems::sim::estimated_stats(tree, &mut evs);
     let rated: Vec<RatedAlternative> =
         taems::sim::rate_alternatives(tree, &stats, criteria, 256).map_err(|e| MissionError::Coordination(e.to_string()))?;
     report.alternatives = Some(rated);
-    let paths = planned_paths(scenario, &report, options)?;
+    let paths = planned_paths(scenario, &report, options, &geometry)?;
     Ok(MissionPlan { report, paths })
 }
 
@@ -102,10 +117,9 @@ pub type Leg = Vec<[f64; 3]>;
 
 /// The motions of each vehicle's final schedule, one leg per motion (a UAV that
 /// rides between two of its legs does not fly the gap).
-pub fn planned_paths(scenario: &Scenario, report: &Report, options: &PlanOptions) -> Result<BTreeMap<String, Vec<Leg>>, MissionError> {
+pub fn planned_paths(scenario: &Scenario, report: &Report, options: &PlanOptions, geometry: &MissionGeometry) -> Result<BTreeMap<String, Vec<Leg>>, MissionError> {
     let world = World::new(scenario);
-    let geometry = MissionGeometry::new(scenario, &world)?;
-    let coster = Coster { world: &world, geometry: &geometry, options: options.clone() };
+    let coster = Coster { world: &world, geometry, options: options.clone() };
     let mut out = BTreeMap::new();
     for (agent, entries) in &report.final_ {
         let Some(v) = scenario.vehicle(agent) else { continue };

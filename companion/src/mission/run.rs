@@ -17,8 +17,7 @@ use world::{VehicleKind, World};
 
 use super::behaviour::Behaviour;
 use super::execute::MethodRunner;
-use super::geometry::MissionGeometry;
-use super::plan::{default_plan_options, evaluator_for};
+use super::plan::{default_plan_options, evaluator_on};
 use super::plots::{Phase, Track};
 use crate::cli::run::Companion;
 use crate::coordination::{AgentSession, CoordinationLink};
@@ -101,8 +100,9 @@ pub async fn run_mission(
         VehicleKind::Ugv => Vector3::new(position.x, position.y, 0.0),
     };
     let plan_options = default_plan_options();
-    let evaluator = evaluator_for(&scenario, &name, reference, &plan_options)?;
-    let mut costs = evaluator_for(&scenario, &name, reference, &plan_options)?;
+    let geometry = super::plan::mission_geometry(&scenario)?;
+    let evaluator = evaluator_on(&scenario, &name, reference, &plan_options, &geometry);
+    let mut costs = evaluator_on(&scenario, &name, reference, &plan_options, &geometry);
     // The coordination link retransmits itself; the agent only backs it up.
     let agent_config = AgentConfig { retransmit_s: 1.0, ..AgentConfig::default() };
     let agent = Agent::new(&name, tree, criteria, Box::new(evaluator), agent_config).map_err(|e| anyhow::anyhow!("agent {name}: {e}"))?;
@@ -111,8 +111,9 @@ pub async fn run_mission(
         session.start();
     }
 
+    // The runner shares the evaluators' geometry: the carried hop it flies is the
+    // one they priced, and it is not planned again while the vehicles wait.
     let world = World::new(&scenario);
-    let geometry = MissionGeometry::new(&scenario, &world)?;
     let runner = Arc::new(MethodRunner { world, geometry, options: plan_options, executor: companion.executor.clone(), deck });
     let mut report = MissionReport { vehicle: name.clone(), ..MissionReport::default() };
     let track = Arc::new(Mutex::new(Track { vehicle: name.clone(), samples: Vec::new() }));
