@@ -166,20 +166,26 @@ impl Forger {
     /// Sends, `repeat` times, a HELLO, a commitment "met" and an award addressed to system
     /// `target_system` (component 191) as system `as_system`, signed with `key` if given.
     pub async fn inject(&self, to: SocketAddr, as_system: u8, target_system: u8, key: Option<[u8; 32]>, repeat: usize) {
+        self.inject_about(to, as_system, target_system, key, ("ugv_drive_to_position", "uav_perch"), repeat).await;
+    }
+
+    /// As [`Forger::inject`], the commitment naming the methods `enables` (from, to)
+    /// and the award giving `enables.1` to the impersonated agent.
+    pub async fn inject_about(&self, to: SocketAddr, as_system: u8, target_system: u8, key: Option<[u8; 32]>, enables: (&str, &str), repeat: usize) {
         let signing = key.map(Signing::new);
         let mut messages = vec![MavMessage::COORD_HELLO(COORD_HELLO_DATA { agent: "ugv".into(), ..Default::default() })];
         messages.push(MavMessage::COORD_COMMITMENT(COORD_COMMITMENT_DATA {
             agent_seq: 900,
             kind: CoordCommitmentKind::COORD_COMMITMENT_KIND_MET,
-            from_label: "ugv_drive_to_position".into(),
-            to_label: "uav_perch".into(),
+            from_label: enables.0.into(),
+            to_label: enables.1.into(),
             round: 0,
             time_s: 0.5,
             ..Default::default()
         }));
         let award = Envelope {
             seq: 901,
-            message: Message::Award { alternative: vec![], assignments: vec![("turn_valve".into(), "ugv".into())] },
+            message: Message::Award { alternative: vec![], assignments: vec![(enables.1.into(), "ugv".into())] },
         };
         messages.extend(payload::encode(&award, 4000).expect("encode award"));
         let header = MavHeader { system_id: u32::from(as_system), component_id: DEFAULT_COMPONENT_ID, sequence: 0 };

@@ -238,6 +238,38 @@ async fn same_schedules_over_udp_with_20_percent_loss_as_in_memory() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn with_signing_a_third_party_forging_commitments_and_awards_changes_nothing() {
+    let expected = in_memory();
+    let key = [0x6b; 32];
+    let ugv_link = link("ugv", 2, vec![], Some(key)).await;
+    let uav_link = link("uav", 1, vec![ugv_link.local_addr()], Some(key)).await;
+    let (uav_addr, ugv_addr) = (uav_link.local_addr(), ugv_link.local_addr());
+    // All through the negotiation, a third party tells each side, posing as the
+    // other, that the UGV's arrival commitment was met and that it won the perch:
+    // unsigned, and signed with a key of its own.
+    let forging = tokio::spawn(async move {
+        let (as_ugv, as_uav) = (Forger::new(PEER_EPOCH_BASE + 2).await, Forger::new(PEER_EPOCH_BASE + 1).await);
+        for round in 0..150u32 {
+            let key = if round % 2 == 0 { None } else { Some([0x11; 32]) };
+            as_ugv.inject_about(uav_addr, 2, 1, key, ("g2", "a4"), 1).await;
+            as_uav.inject_about(ugv_addr, 1, 2, key, ("a2", "g2"), 1).await;
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    });
+    let ((uav_final, uav), (ugv_final, ugv)) = tokio::join!(
+        final_schedule(AgentSession::new(agent("uav"), uav_link), true),
+        final_schedule(AgentSession::new(agent("ugv"), ugv_link), false)
+    );
+    forging.abort();
+    assert_eq!(uav_final, expected["uav"], "uav final schedule");
+    assert_eq!(ugv_final, expected["ugv"], "ugv final schedule");
+    let (us, gs) = (uav.link().stats(), ugv.link().stats());
+    eprintln!("uav {us:?}; ugv {gs:?}");
+    assert!(us.rejected_unsigned + us.rejected_bad_signature > 0, "the forgeries reached the uav and were counted: {us:?}");
+    assert!(gs.rejected_unsigned + gs.rejected_bad_signature > 0, "the forgeries reached the ugv and were counted: {gs:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_peer_killed_mid_negotiation_fails_the_other_within_5_s() {
     let ugv_link = link("ugv", 2, vec![], None).await;
     let uav_link = link("uav", 1, vec![ugv_link.local_addr()], None).await;
