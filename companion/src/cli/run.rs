@@ -240,7 +240,9 @@ async fn run_async(args: RunArgs) -> anyhow::Result<()> {
     let companion = Companion::start(&vehicle_args)?;
     companion.wait_connected(args.vehicle.connect_timeout).await?;
     tracing::info!("{}", summary(&companion.vehicle.snapshot()));
-    if !args.coordination.peers.is_empty() || args.mission.goal.is_some() {
+    // A fixed coordination port joins the mission too: such a companion waits
+    // for its peers' heartbeats (through a router, say) instead of naming them.
+    if !args.coordination.peers.is_empty() || args.mission.goal.is_some() || args.coordination.bind.port() != 0 {
         let outcome = run_mission(&companion, &args).await;
         // Let the hub flush the tlog.
         tokio::time::sleep(Duration::from_millis(100)).await;

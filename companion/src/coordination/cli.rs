@@ -17,7 +17,8 @@ pub struct CoordinationArgs {
     /// peers that reach us first are learned from their traffic.
     #[arg(long = "peers", value_name = "ADDR", num_args = 1..)]
     pub peers: Vec<SocketAddr>,
-    /// Local UDP address of the coordination link.
+    /// Local UDP address of the coordination link; a fixed port (not 0) joins the
+    /// mission even without --peers, learning the peers from their heartbeats.
     #[arg(long = "coord-bind", value_name = "ADDR", default_value = "127.0.0.1:0")]
     pub bind: SocketAddr,
     /// MAVLink component id of this companion on the coordination link (191 = onboard computer).
