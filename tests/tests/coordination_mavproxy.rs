@@ -105,6 +105,8 @@ async fn two_companion_processes_through_mavproxy_and_20_percent_loss_agree_and_
                 .args(["--mission-timeout", "150"])
                 .arg("--report")
                 .arg(dir.join(format!("{vehicle}.json")))
+                .arg("--tlog")
+                .arg(dir.join(format!("{vehicle}.tlog")))
                 .args(extra)
                 .stdin(Stdio::null())
                 .stdout(Stdio::null())

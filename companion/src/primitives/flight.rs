@@ -70,13 +70,18 @@ pub(super) async fn climb(ctx: &Ctx, from_z_m: f64, altitude_m: f64) -> Result<(
     }
 }
 
-/// Drives a path: the offboard mode, armed, then the same follower as flying, planar.
+/// Drives a path: the offboard mode, armed, then the same follower as flying,
+/// planar; then holds where it is.
 pub(super) async fn drive(ctx: &Ctx, path: Vec<Vector3<f64>>) -> Result<(), PrimitiveError> {
     first_position(ctx).await?;
     let action = ctx.vehicle.action();
     action.set_offboard_mode().await?;
     action.arm().await?;
-    follow(ctx, path, true, "driving").await
+    follow(ctx, path, true, "driving").await?;
+    // Arrived: hold wherever it stands from now on, so a UGV that the UAV lifts
+    // and sets down elsewhere stays there instead of driving back to this point.
+    ctx.vehicle.setpoints().hold_here().await?;
+    Ok(())
 }
 
 /// Follows `path` with position targets a little ahead of the vehicle.

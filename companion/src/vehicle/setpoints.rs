@@ -26,6 +26,11 @@ impl<'a> Setpoints<'a> {
         self.vehicle.set_setpoint(Some(Setpoint::Velocity { velocity_m_s })).await
     }
 
+    /// Stay wherever the vehicle is, also when something else moves it.
+    pub async fn hold_here(&self) -> Result<(), VehicleError> {
+        self.vehicle.set_setpoint(Some(Setpoint::HoldHere)).await
+    }
+
     /// Stops streaming (the autopilot keeps the last position target, and stops after a velocity one).
     pub async fn stop(&self) -> Result<(), VehicleError> {
         self.vehicle.set_setpoint(None).await

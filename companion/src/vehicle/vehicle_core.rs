@@ -67,6 +67,10 @@ pub enum Setpoint {
     Position { position_m: Vector3<f64> },
     /// Move at a velocity (must be refreshed; autopilots stop after ~3 s without).
     Velocity { velocity_m_s: Vector3<f64> },
+    /// Stay where the vehicle is, wherever that is when each target goes out: a
+    /// UGV that the UAV lifts and sets down elsewhere then holds there, instead of
+    /// driving back to the last point it was sent to.
+    HoldHere,
 }
 
 /// Identifies one parameter write.
@@ -355,12 +359,14 @@ impl VehicleCore {
         }));
     }
 
-    fn setpoint_message(&self, sp: Setpoint, target: CommandTarget, stack: &dyn FlightStack) -> MavMessage {
+    /// The target for `sp`; none for [`Setpoint::HoldHere`] while the position is unknown.
+    fn setpoint_message(&self, sp: Setpoint, target: CommandTarget, stack: &dyn FlightStack) -> Option<MavMessage> {
         let (mask, p, v) = match sp {
             Setpoint::Position { position_m } => (stack.position_mask(), frame::enu_to_ned(position_m), Vector3::zeros()),
             Setpoint::Velocity { velocity_m_s } => (stack.velocity_mask(), Vector3::zeros(), frame::enu_to_ned(velocity_m_s)),
+            Setpoint::HoldHere => (stack.position_mask(), frame::enu_to_ned(self.telemetry.position_m()?), Vector3::zeros()),
         };
-        MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+        Some(MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
             time_boot_ms: self.telemetry.time_boot_ms.unwrap_or(0),
             x: p.x as f32,
             y: p.y as f32,
@@ -377,7 +383,7 @@ impl VehicleCore {
             target_system: target.system_id,
             target_component: target.component_id,
             coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
-        })
+        }))
     }
 
     fn send_setpoint_if_due(&mut self, now: Instant) {
@@ -386,8 +392,9 @@ impl VehicleCore {
             return;
         }
         let (Ok(target), Some(stack)) = (self.target(), self.stack.clone()) else { return };
-        let msg = self.setpoint_message(sp, target, stack.as_ref());
-        self.transmit.push_back(msg);
+        if let Some(msg) = self.setpoint_message(sp, target, stack.as_ref()) {
+            self.transmit.push_back(msg);
+        }
         self.next_setpoint = Some(now + self.config.setpoint_period);
     }
 
@@ -564,6 +571,27 @@ mod tests {
             core.poll_transmit().unwrap()
         };
         assert_eq!((h.system_id, h.component_id), (2, ONBOARD_COMPUTER_COMPONENT));
+    }
+
+    #[test]
+    fn hold_here_targets_wherever_the_vehicle_is_when_each_target_goes_out() {
+        let t0 = Instant::now();
+        let mut core = VehicleCore::new(CoreConfig { system_id: Some(2), ..CoreConfig::default() }, t0);
+        core.handle_message(t0, hdr(2, 1), &ap_heartbeat(15, true));
+        core.set_setpoint(t0, Some(Setpoint::HoldHere)).unwrap();
+        let targets = |core: &mut VehicleCore| -> Vec<(f32, f32)> {
+            let (tx, _) = drain(core);
+            tx.iter().filter_map(|m| if let MavMessage::SET_POSITION_TARGET_LOCAL_NED(s) = m { Some((s.x, s.y)) } else { None }).collect()
+        };
+        assert!(targets(&mut core).is_empty(), "no position yet: nothing to hold");
+        let mut now = t0;
+        for (north, east) in [(3.0f32, 13.8f32), (3.0, 16.2)] {
+            // Carried elsewhere: the next target is the new place.
+            core.handle_message(now, hdr(2, 1), &MavMessage::LOCAL_POSITION_NED(mavlink::dialects::ardupilotmega::LOCAL_POSITION_NED_DATA { x: north, y: east, ..Default::default() }));
+            now += Duration::from_millis(150);
+            core.handle_timeout(now);
+            assert_eq!(targets(&mut core).last(), Some(&(north, east)));
+        }
     }
 
     #[test]
