@@ -28,8 +28,9 @@ impl CopterParams {
     pub fn for_mass(mass_kg: f64, max_accel_m_s2: f64) -> CopterParams {
         CopterParams {
             mass_kg,
-            // Enough to lift a UGV several times its own weight, slowly.
-            thrust_to_weight: 8.0,
+            // Enough to lift a UGV several times its own weight, with less
+            // acceleration to spare: the valve yard's 12 kg UGV leaves 2 m/s².
+            thrust_to_weight: 7.0,
             max_tilt_rad: 30f64.to_radians(),
             drag_n_s2_m2: 0.08 * mass_kg,
             max_accel_m_s2,
@@ -287,11 +288,11 @@ mod tests {
             }
             c.pos_m.z
         };
-        // Thrust is 8x the airframe's weight (2.5 kg): a 12 kg UGV is lifted,
-        // a little more slowly at first; 20 kg (22.5 kg in all) is not.
+        // Thrust is 7x the airframe's weight (2.5 kg): a 12 kg UGV is lifted,
+        // more slowly; 20 kg (22.5 kg in all) is not.
         let (empty, ugv, too_heavy) = (height_after_1s(0.0), height_after_1s(12.0), height_after_1s(20.0));
         assert!(empty > 0.5, "{empty}");
-        assert!(ugv > 0.3 && ugv <= empty + 1e-9, "{ugv} vs {empty}");
+        assert!(ugv > 0.3 && ugv < 0.9 * empty, "{ugv} vs {empty}");
         assert_eq!(too_heavy, 0.0);
     }
 }
