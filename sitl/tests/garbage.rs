@@ -2,6 +2,10 @@
 //! in sitl/fuzz): decoder → autopilot → physics → encoder never panics, and
 //! valid frames hidden in garbage still get through.
 
+// GCS-style requests (REQUEST_DATA_STREAM, REQUEST_AUTOPILOT_CAPABILITIES) are
+// deprecated but what tools still send, so the tests send them too.
+#![allow(deprecated)]
+
 use mavlink::dialects::ardupilotmega::*;
 use mavlink::{MAVLinkV2MessageRaw, MavHeader};
 use proptest::prelude::*;

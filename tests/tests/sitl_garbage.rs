@@ -2,6 +2,10 @@
 //! systems, and a flood of 10,000 messages per second. The SITL stays up,
 //! keeps its rates, and obeys none of it.
 
+// GCS-style requests (REQUEST_DATA_STREAM, REQUEST_AUTOPILOT_CAPABILITIES) are
+// deprecated but what tools still send, so the tests send them too.
+#![allow(deprecated)]
+
 use std::io::Write;
 use std::net::{TcpStream, UdpSocket};
 use std::time::{Duration, Instant};
