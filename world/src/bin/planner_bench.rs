@@ -22,6 +22,17 @@ use world::lift::{first_obstacle_on_line, LIFT_STANDOFF_M};
 use world::plan::{plan_path, PlanOptions};
 use world::{RobotKind, Scenario, VehicleKind, World};
 
+const USAGE: &str = "\
+planner_bench: our planners next to OMPL's on a scenario (default: the reference yard),
+same start, goal and budget, in one run.
+
+Usage: planner_bench [--scenario FILE] [--budgets 0.01,0.05,0.2,1,5] [--seeds 3]
+                     [--ompl native|python|none] [--python PATH]
+
+  --ompl native   C++ OMPL through the shared bench's ompl_native.py (default)
+  --ompl python   OMPL's Python bindings through ompl_bench.py (--python picks the interpreter)
+  --ompl none     our planners only";
+
 struct Args {
     scenario: PathBuf,
     budgets_s: Vec<f64>,
@@ -54,7 +65,11 @@ fn parse_args() -> Result<Args> {
             "--seeds" => a.seeds = value()?.parse().context("--seeds: a count")?,
             "--ompl" => a.ompl = value()?,
             "--python" => a.python = value()?,
-            other => bail!("unknown argument `{other}` (see the doc comment of planner_bench.rs)"),
+            "--help" | "-h" => {
+                println!("{USAGE}");
+                std::process::exit(0);
+            }
+            other => bail!("unknown argument `{other}` (see --help)"),
         }
     }
     Ok(a)

@@ -324,6 +324,12 @@ fn sweep_clear(a: Vector3<f64>, b: Vector3<f64>, needed: f64, distance: impl Fn(
         if f1.min(f2) < needed {
             return false;
         }
+        // Outside [lo, hi] convexity has ruled the minimum out; inside, every
+        // instant is within (hi - lo) of an evaluated one, and the distance moves
+        // no faster than the body: clear for sure once that margin is met.
+        if f1.min(f2) - (hi - lo) * length >= needed {
+            return true;
+        }
         if f1 < f2 {
             hi = x2;
             (x2, f2) = (x1, f1);
