@@ -162,6 +162,38 @@ impl Criteria {
         (m.goodness * goodness + m.threshold * threshold + m.certainty * certain) / msum
     }
 
+    /// Within `ranges` (which hold every alternative's expected quality and cost)
+    /// goodness is linear in them: α·q − β·c plus terms of neither. These are α, β.
+    pub fn linear_weights(&self, ranges: &Ranges) -> (f64, f64) {
+        let g = self.goodness.normalised();
+        let per = |w: f64, (lo, hi): (f64, f64)| if hi - lo <= 1e-12 { 0.0 } else { w / (hi - lo) };
+        (per(g.quality, ranges.quality), per(g.cost, ranges.cost))
+    }
+
+    /// An upper bound of the rating of every alternative whose α·q − β·c (see
+    /// [`Criteria::linear_weights`]) is at most `linear`, whose quality is at most
+    /// `q`, cost at least `c`, duration at least `d`: a bound that, unlike [`Criteria::rate`]
+    /// on optimistic values, does not take the best quality and the least cost of
+    /// different choices at once.
+    pub fn rate_linear(&self, linear: f64, (q, c, d): (f64, f64, f64), ranges: &Ranges, certainty: (f64, f64, f64)) -> f64 {
+        let m = self.meta;
+        let msum = m.goodness + m.threshold + m.certainty;
+        if msum <= 0.0 {
+            return 0.0;
+        }
+        let g = self.goodness.normalised();
+        let (alpha, beta) = self.linear_weights(ranges);
+        let degenerate = |(lo, hi): (f64, f64)| hi - lo <= 1e-12;
+        // up(q) = (q − lo)/span and down(c) = 1 − (c − lo)/span, or 1 on an empty span.
+        let q_rest = if degenerate(ranges.quality) { g.quality } else { -alpha * ranges.quality.0 };
+        let c_rest = if degenerate(ranges.cost) { g.cost } else { g.cost + beta * ranges.cost.0 };
+        let goodness = linear + q_rest + c_rest + g.duration * down(d, ranges.duration);
+        let threshold = self.threshold_part(q, c, d);
+        let cw = self.certainty.normalised();
+        let certain = cw.quality * certainty.0 + cw.cost * certainty.1 + cw.duration * certainty.2;
+        (m.goodness * goodness + m.threshold * threshold + m.certainty * certain) / msum
+    }
+
     /// Fraction (by weight) of the thresholds and limits met; 1 when none are set.
     pub fn threshold_part(&self, q: f64, c: f64, d: f64) -> f64 {
         let t = &self.threshold;

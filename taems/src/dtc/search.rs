@@ -13,7 +13,7 @@ use super::stats::Stats;
 use crate::distribution::Distribution;
 use crate::model::{NodeId, NodeKind, Tree};
 use crate::nle::{self, Qcd};
-use crate::qaf::Choice;
+use crate::qaf::{Choice, Qaf};
 
 /// Support points kept when distributions are combined for certainty ratings.
 const CLUSTER_POINTS: usize = 16;
@@ -74,6 +74,11 @@ struct Problem<'a> {
     d_lo: Vec<f64>,
     has_shared: Vec<bool>,
     ranges: Ranges,
+    /// The rating's weights of quality and cost (see `Criteria::linear_weights`).
+    alpha: f64,
+    beta: f64,
+    /// Highest α·q − β·c any alternative of each node can have.
+    lin_hi: Vec<f64>,
 }
 
 impl<'a> Problem<'a> {
@@ -149,9 +154,50 @@ impl<'a> Problem<'a> {
             d_lo: vec![0.0; n * tree.agents.len().max(1)],
             has_shared: vec![false; n],
             ranges: Ranges { quality: (0.0, 1.0), cost: (0.0, 1.0), duration: (0.0, 1.0) },
+            alpha: 0.0,
+            beta: 0.0,
+            lin_hi: vec![0.0; n],
         };
         p.static_bounds();
+        (p.alpha, p.beta) = criteria.linear_weights(&p.ranges);
+        let mut lin = vec![0.0; n];
+        for &id in &p.post_order {
+            let includes = vec![None; tree.children(id).len()];
+            lin[id.0] = p.linear_hi(id, &includes, &lin, p.q_hi[id.0], p.c_lo[id.0]);
+        }
+        p.lin_hi = lin;
         p
+    }
+
+    /// Highest α·q − β·c of node `id` given its children's (`lin`) and which of them
+    /// are in (`includes`: sure, out, or undecided), never above α·`q` − β·`c` for the
+    /// node's own optimistic quality and cost. Sums and single choices add or pick
+    /// their children's values; any other QAF, weights, or a shared descendant keep
+    /// the node's own bound.
+    fn linear_hi(&self, id: NodeId, includes: &[Option<bool>], lin: &[f64], q: f64, c: f64) -> f64 {
+        let own = self.alpha * q - self.beta * c;
+        let Some(qaf) = self.tree.qaf(id) else { return own };
+        let kids = self.tree.children(id);
+        if self.has_shared[id.0] || kids.iter().any(|k| (self.tree.node(*k).weight - 1.0).abs() > 1e-12) {
+            return own;
+        }
+        let of = |k: usize| lin[kids[k].0];
+        let combined = match qaf {
+            Qaf::SumAll | Qaf::SeqSum => (0..kids.len()).map(of).sum::<f64>(),
+            Qaf::Max | Qaf::ExactlyOne | Qaf::Last => {
+                (0..kids.len()).filter(|&k| includes[k] != Some(false)).map(of).fold(f64::NEG_INFINITY, f64::max)
+            }
+            Qaf::Sum => {
+                let sure: f64 = (0..kids.len()).filter(|&k| includes[k] == Some(true)).map(of).sum();
+                let maybe: Vec<f64> = (0..kids.len()).filter(|&k| includes[k].is_none()).map(of).collect();
+                let gain: f64 = maybe.iter().map(|v| v.max(0.0)).sum();
+                let any_sure = includes.iter().any(|i| *i == Some(true));
+                // One child at least is taken.
+                if any_sure || maybe.iter().any(|v| *v > 0.0) { sure + gain } else { maybe.iter().copied().fold(f64::NEG_INFINITY, f64::max) }
+            }
+            _ => return own,
+        };
+        if combined.is_finite() { combined.min(own) } else { own }
     }
 
     /// Optimistic per-method values: every facilitation fires, nothing hinders.
@@ -285,12 +331,14 @@ impl<'a> Problem<'a> {
         let mut q = vec![0.0; n];
         let mut c = vec![0.0; n];
         let mut d = vec![0.0; n * na];
+        let mut lin = vec![0.0; n];
         for &id in &self.post_order {
             let i = id.0;
             if self.min_var[i] >= decided {
                 q[i] = self.q_hi[i];
                 c[i] = self.c_lo[i];
                 d[i * na..(i + 1) * na].copy_from_slice(&self.d_lo[i * na..(i + 1) * na]);
+                lin[i] = self.lin_hi[i];
                 continue;
             }
             let Some(qaf) = self.tree.qaf(id) else { continue };
@@ -301,12 +349,14 @@ impl<'a> Problem<'a> {
             let mut maybe_c = f64::INFINITY;
             let mut maybe_d = vec![f64::INFINITY; na];
             let mut any_sure = false;
+            let mut incs = Vec::with_capacity(kids.len());
             for (k, &ch) in kids.iter().enumerate() {
                 let w = self.tree.node(ch).weight;
                 let inc = match qaf.choice() {
                     Choice::All => Some(true),
                     _ => self.includes(values, decided, id, k),
                 };
+                incs.push(inc);
                 if inc == Some(false) {
                     continue;
                 }
@@ -343,6 +393,7 @@ impl<'a> Problem<'a> {
             }
             c[i] = cost;
             d[i * na..(i + 1) * na].copy_from_slice(&dur);
+            lin[i] = self.linear_hi(id, &incs, &lin, q[i], c[i]);
         }
         let r = self.tree.root.0;
         if q[r] <= 0.0 {
@@ -350,7 +401,10 @@ impl<'a> Problem<'a> {
         }
         let dmax = d[r * na..(r + 1) * na].iter().copied().fold(0.0, f64::max);
         let certainty = if self.criteria.wants_certainty() { (1.0, 1.0, 1.0) } else { (0.0, 0.0, 0.0) };
-        self.criteria.rate(q[r], c[r], dmax, &self.ranges, certainty)
+        // Both are upper bounds; the linear one does not pair the best quality of
+        // one choice with the least cost of another.
+        let plain = self.criteria.rate(q[r], c[r], dmax, &self.ranges, certainty);
+        plain.min(self.criteria.rate_linear(lin[r], (q[r], c[r], dmax), &self.ranges, certainty))
     }
 
     /// The set of active nodes of a full assignment (None if a subset choice is empty).
