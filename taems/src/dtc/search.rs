@@ -77,8 +77,13 @@ struct Problem<'a> {
     /// The rating's weights of quality and cost (see `Criteria::linear_weights`).
     alpha: f64,
     beta: f64,
+    /// The weight of duration, spread evenly over the agents (the makespan is at
+    /// least the agents' mean busy time).
+    gamma_per_agent: f64,
     /// Highest α·q − β·c any alternative of each node can have.
     lin_hi: Vec<f64>,
+    /// Highest α·q − β·c − γ·(mean of the agents' durations) of each node.
+    lin_d_hi: Vec<f64>,
 }
 
 impl<'a> Problem<'a> {
@@ -156,26 +161,32 @@ impl<'a> Problem<'a> {
             ranges: Ranges { quality: (0.0, 1.0), cost: (0.0, 1.0), duration: (0.0, 1.0) },
             alpha: 0.0,
             beta: 0.0,
+            gamma_per_agent: 0.0,
             lin_hi: vec![0.0; n],
+            lin_d_hi: vec![0.0; n],
         };
         p.static_bounds();
-        (p.alpha, p.beta) = criteria.linear_weights(&p.ranges);
-        let mut lin = vec![0.0; n];
+        let (alpha, beta, gamma) = criteria.linear_weights3(&p.ranges);
+        (p.alpha, p.beta, p.gamma_per_agent) = (alpha, beta, gamma / p.n_agents as f64);
+        let (mut lin, mut lin_d) = (vec![0.0; n], vec![0.0; n]);
+        let na = p.n_agents;
         for &id in &p.post_order {
             let includes = vec![None; tree.children(id).len()];
-            lin[id.0] = p.linear_hi(id, &includes, &lin, p.q_hi[id.0], p.c_lo[id.0]);
+            let (q, c) = (p.q_hi[id.0], p.c_lo[id.0]);
+            let busy: f64 = p.d_lo[id.0 * na..(id.0 + 1) * na].iter().sum();
+            lin[id.0] = p.linear_hi(id, &includes, &lin, p.alpha * q - p.beta * c);
+            lin_d[id.0] = p.linear_hi(id, &includes, &lin_d, p.alpha * q - p.beta * c - p.gamma_per_agent * busy);
         }
-        p.lin_hi = lin;
+        (p.lin_hi, p.lin_d_hi) = (lin, lin_d);
         p
     }
 
-    /// Highest α·q − β·c of node `id` given its children's (`lin`) and which of them
-    /// are in (`includes`: sure, out, or undecided), never above α·`q` − β·`c` for the
-    /// node's own optimistic quality and cost. Sums and single choices add or pick
-    /// their children's values; any other QAF, weights, or a shared descendant keep
-    /// the node's own bound.
-    fn linear_hi(&self, id: NodeId, includes: &[Option<bool>], lin: &[f64], q: f64, c: f64) -> f64 {
-        let own = self.alpha * q - self.beta * c;
+    /// Highest linear value (α·q − β·c, maybe − γ·duration) of node `id` given its
+    /// children's (`lin`) and which of them are in (`includes`: sure, out, or
+    /// undecided), never above `own`, the value at the node's own optimistic
+    /// quality, cost and durations. Sums and single choices add or pick their
+    /// children's values; any other QAF, weights, or a shared descendant keep `own`.
+    fn linear_hi(&self, id: NodeId, includes: &[Option<bool>], lin: &[f64], own: f64) -> f64 {
         let Some(qaf) = self.tree.qaf(id) else { return own };
         let kids = self.tree.children(id);
         if self.has_shared[id.0] || kids.iter().any(|k| (self.tree.node(*k).weight - 1.0).abs() > 1e-12) {
@@ -331,7 +342,7 @@ impl<'a> Problem<'a> {
         let mut q = vec![0.0; n];
         let mut c = vec![0.0; n];
         let mut d = vec![0.0; n * na];
-        let mut lin = vec![0.0; n];
+        let (mut lin, mut lin_d) = (vec![0.0; n], vec![0.0; n]);
         for &id in &self.post_order {
             let i = id.0;
             if self.min_var[i] >= decided {
@@ -339,6 +350,7 @@ impl<'a> Problem<'a> {
                 c[i] = self.c_lo[i];
                 d[i * na..(i + 1) * na].copy_from_slice(&self.d_lo[i * na..(i + 1) * na]);
                 lin[i] = self.lin_hi[i];
+                lin_d[i] = self.lin_d_hi[i];
                 continue;
             }
             let Some(qaf) = self.tree.qaf(id) else { continue };
@@ -393,7 +405,10 @@ impl<'a> Problem<'a> {
             }
             c[i] = cost;
             d[i * na..(i + 1) * na].copy_from_slice(&dur);
-            lin[i] = self.linear_hi(id, &incs, &lin, q[i], c[i]);
+            let own = self.alpha * q[i] - self.beta * c[i];
+            let busy: f64 = d[i * na..(i + 1) * na].iter().sum();
+            lin[i] = self.linear_hi(id, &incs, &lin, own);
+            lin_d[i] = self.linear_hi(id, &incs, &lin_d, own - self.gamma_per_agent * busy);
         }
         let r = self.tree.root.0;
         if q[r] <= 0.0 {
@@ -404,7 +419,10 @@ impl<'a> Problem<'a> {
         // Both are upper bounds; the linear one does not pair the best quality of
         // one choice with the least cost of another.
         let plain = self.criteria.rate(q[r], c[r], dmax, &self.ranges, certainty);
-        plain.min(self.criteria.rate_linear(lin[r], (q[r], c[r], dmax), &self.ranges, certainty))
+        let values = (q[r], c[r], dmax);
+        let linear = self.criteria.rate_linear(lin[r], values, &self.ranges, certainty);
+        let with_duration = self.criteria.rate_linear_with(lin_d[r], true, values, &self.ranges, certainty);
+        plain.min(linear).min(with_duration)
     }
 
     /// The set of active nodes of a full assignment (None if a subset choice is empty).
