@@ -25,6 +25,23 @@ pub fn python() -> PathBuf {
     p
 }
 
+/// Asserts that the final schedule in a vehicle's mission report (`companion run
+/// --report`) is the one `companion plan` computed (`planned`, its `final[vehicle]`):
+/// the same methods in the same order, at the same times up to what the vehicle's
+/// real state changes (its estimates come from where it actually stands).
+pub fn assert_same_schedule(report: &serde_json::Value, planned: &serde_json::Value) {
+    let vehicle = &report["vehicle"];
+    let (got, want) = (report["final"].as_array().expect("report has a final schedule"), planned.as_array().expect("plan has one"));
+    let labels = |v: &[serde_json::Value]| v.iter().map(|e| e["label"].as_str().unwrap_or_default().to_owned()).collect::<Vec<_>>();
+    assert_eq!(labels(got), labels(want), "{vehicle}: final schedule differs from companion plan's");
+    for (g, w) in got.iter().zip(want) {
+        for key in ["start", "end"] {
+            let (a, b) = (g[key].as_f64().unwrap_or(f64::NAN), w[key].as_f64().unwrap_or(f64::NAN));
+            assert!((a - b).abs() <= 0.5 + 0.02 * b, "{vehicle}: {} {key} at {a:.2} s, companion plan says {b:.2} s", g["label"]);
+        }
+    }
+}
+
 pub mod coordination;
 pub mod companion_support;
 

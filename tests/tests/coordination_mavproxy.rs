@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use mission_tests::coordination::*;
 use mission_tests::companion_support::Sitl;
 use mission_tests::sitl::scratch_dir;
-use mission_tests::{binary, workspace_root};
+use mission_tests::{assert_same_schedule, binary, workspace_root};
 
 /// Kills the child on drop, so a failing test leaves nothing running.
 struct KillOnDrop(Child);
@@ -141,12 +141,7 @@ async fn two_companion_processes_through_mavproxy_and_20_percent_loss_agree_and_
     assert_eq!(summary["collisions"], 0, "{summary}");
     for vehicle in ["uav", "ugv"] {
         let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join(format!("{vehicle}.json"))).unwrap()).unwrap();
-        let labels = |v: &serde_json::Value| v.as_array().unwrap().iter().map(|e| e["label"].as_str().unwrap().to_owned()).collect::<Vec<_>>();
-        assert_eq!(labels(&report["final"]), labels(&plan["final"][vehicle]), "{vehicle}: schedule differs from companion plan's");
-        for (g, w) in report["final"].as_array().unwrap().iter().zip(plan["final"][vehicle].as_array().unwrap()) {
-            let (a, b) = (g["end"].as_f64().unwrap(), w["end"].as_f64().unwrap());
-            assert!((a - b).abs() <= 0.5 + 0.02 * b, "{vehicle}: {} ends at {a:.2} s, companion plan says {b:.2} s", g["label"]);
-        }
+        assert_same_schedule(&report, &plan["final"][vehicle]);
     }
     let (forwarded, dropped) = relay.counts();
     eprintln!("relay forwarded {forwarded}, dropped {dropped}");

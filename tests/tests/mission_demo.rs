@@ -6,7 +6,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use mission_tests::{binary, python, workspace_root};
+use mission_tests::{assert_same_schedule, binary, python, workspace_root};
 
 /// Runs the demo with `sets` on its own ports and checks what it wrote, the
 /// trajectory plot naming `phases` (comma-separated).
@@ -40,30 +40,14 @@ fn demo_chooses_and_carries_out(sets: &[&str], expected: &str, phases: &str, bas
     assert!((measured - planned).abs() <= 0.15 * planned, "planned {planned}, measured {measured}");
     assert!(summary["mission_time_s"].as_f64().unwrap() > 0.0);
     for vehicle in ["uav", "ugv"] {
-        same_schedule(&out.join(format!("{vehicle}.json")), &plan["final"][vehicle]);
+        let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join(format!("{vehicle}.json"))).unwrap()).unwrap();
+        assert_same_schedule(&report, &plan["final"][vehicle]);
     }
     check_svgs(&out, phases);
     for tlog in ["uav.tlog", "ugv.tlog"] {
         assert!(out.join(tlog).metadata().unwrap().len() > 1000, "{tlog} is (nearly) empty");
     }
     let _ = std::fs::remove_dir_all(&out);
-}
-
-/// The final schedule a vehicle's agent agreed on over the wire (its report) is the
-/// one `companion plan` computes in one process: the same methods in the same
-/// order, at the same times up to what a vehicle's real state changes (its
-/// estimates come from where it actually stands).
-fn same_schedule(report: &Path, planned: &serde_json::Value) {
-    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(report).unwrap()).unwrap();
-    let (got, want) = (report["final"].as_array().unwrap(), planned.as_array().unwrap());
-    let labels = |v: &[serde_json::Value]| v.iter().map(|e| e["label"].as_str().unwrap().to_owned()).collect::<Vec<_>>();
-    assert_eq!(labels(got), labels(want), "{}: final schedule differs from companion plan's", report["vehicle"]);
-    for (g, w) in got.iter().zip(want) {
-        for key in ["start", "end"] {
-            let (a, b) = (g[key].as_f64().unwrap(), w[key].as_f64().unwrap());
-            assert!((a - b).abs() <= 0.5 + 0.02 * b, "{}: {} {key} at {a:.2} s, companion plan says {b:.2} s", report["vehicle"], g["label"]);
-        }
-    }
 }
 
 /// Each plot parses as SVG (lxml) and carries the labels a reader looks for.

@@ -197,8 +197,9 @@ impl Coster<'_> {
         }
     }
 
-    /// The carried hop's waypoints (UAV centre), over the obstacle.
-    fn hop(&self) -> Result<Vec<Vector3<f64>>, CostingError> {
+    /// The carried hop's waypoints (UAV centre) over the lift's obstacle, planned
+    /// once per geometry and options.
+    pub fn hop(&self) -> Result<Vec<Vector3<f64>>, CostingError> {
         let lift = self.geometry.lift.as_ref().ok_or(CostingError::NothingToLift)?;
         lift.hops.get_or_plan(&self.options, || Ok(carry_hop(self.world, lift.pick_up, lift.set_down, &self.options)?.waypoints))
     }

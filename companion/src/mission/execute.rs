@@ -119,9 +119,8 @@ impl MethodRunner {
             }
             Perch => vec![Primitive::Perch { settle_s: g.uav.manipulation.perch_duration_s }],
             Carry => {
-                let lift = g.lift.as_ref().ok_or(CostingError::NothingToLift)?;
                 // The same hop the costing planned (so the flight is what was priced).
-                let hop = lift.hops.get_or_plan(&self.options, || world::lift::carry_hop(&self.world, lift.pick_up, lift.set_down, &self.options).map(|p| p.waypoints))?;
+                let hop = self.coster().hop()?;
                 let mut path = hop.clone();
                 if let Some(last) = path.last_mut() {
                     *last += Vector3::new(0.0, 0.0, SET_DOWN_FROM_M);

@@ -162,45 +162,33 @@ impl Criteria {
         (m.goodness * goodness + m.threshold * threshold + m.certainty * certain) / msum
     }
 
-    /// Within `ranges` (which hold every alternative's expected quality and cost)
-    /// goodness is linear in them: α·q − β·c plus terms of neither. These are α, β.
-    pub fn linear_weights(&self, ranges: &Ranges) -> (f64, f64) {
-        let (alpha, beta, _) = self.linear_weights3(ranges);
-        (alpha, beta)
-    }
-
-    /// As [`Criteria::linear_weights`], with γ, the weight of duration: goodness =
-    /// α·q − β·c − γ·d plus constants.
-    pub fn linear_weights3(&self, ranges: &Ranges) -> (f64, f64, f64) {
+    /// Within `ranges` (which hold every alternative's expected quality, cost and
+    /// duration) goodness is linear in them: α·q − β·c − γ·d plus constants.
+    /// These are α, β, γ.
+    pub fn linear_weights(&self, ranges: &Ranges) -> (f64, f64, f64) {
         let g = self.goodness.normalised();
         let per = |w: f64, (lo, hi): (f64, f64)| if hi - lo <= 1e-12 { 0.0 } else { w / (hi - lo) };
         (per(g.quality, ranges.quality), per(g.cost, ranges.cost), per(g.duration, ranges.duration))
     }
 
-    /// An upper bound of the rating of every alternative whose α·q − β·c (see
+    /// An upper bound of the rating of every alternative whose linear value (see
     /// [`Criteria::linear_weights`]) is at most `linear`, whose quality is at most
-    /// `q`, cost at least `c`, duration at least `d`: a bound that, unlike [`Criteria::rate`]
-    /// on optimistic values, does not take the best quality and the least cost of
-    /// different choices at once.
-    pub fn rate_linear(&self, linear: f64, (q, c, d): (f64, f64, f64), ranges: &Ranges, certainty: (f64, f64, f64)) -> f64 {
-        self.rate_linear_with(linear, false, (q, c, d), ranges, certainty)
-    }
-
-    /// As [`Criteria::rate_linear`]; with `with_duration`, `linear` bounds
-    /// α·q − β·c − γ·d (duration included, see [`Criteria::linear_weights3`]).
-    pub fn rate_linear_with(&self, linear: f64, with_duration: bool, (q, c, d): (f64, f64, f64), ranges: &Ranges, certainty: (f64, f64, f64)) -> f64 {
+    /// `q`, cost at least `c`, duration at least `d`: a bound that, unlike
+    /// [`Criteria::rate`] on optimistic values, does not take the best quality and
+    /// the least cost of different choices at once. `linear` bounds α·q − β·c, or
+    /// α·q − β·c − γ·d `with_duration`.
+    pub fn rate_linear(&self, linear: f64, with_duration: bool, (q, c, d): (f64, f64, f64), ranges: &Ranges, certainty: (f64, f64, f64)) -> f64 {
         let m = self.meta;
         let msum = m.goodness + m.threshold + m.certainty;
         if msum <= 0.0 {
             return 0.0;
         }
         let g = self.goodness.normalised();
-        let (alpha, beta) = self.linear_weights(ranges);
+        let (alpha, beta, gamma) = self.linear_weights(ranges);
         let degenerate = |(lo, hi): (f64, f64)| hi - lo <= 1e-12;
-        // up(q) = (q − lo)/span and down(c) = 1 − (c − lo)/span, or 1 on an empty span.
+        // up(x) = (x − lo)/span and down(x) = 1 − (x − lo)/span, or 1 on an empty span.
         let q_rest = if degenerate(ranges.quality) { g.quality } else { -alpha * ranges.quality.0 };
         let c_rest = if degenerate(ranges.cost) { g.cost } else { g.cost + beta * ranges.cost.0 };
-        let (_, _, gamma) = self.linear_weights3(ranges);
         let d_part = if !with_duration {
             g.duration * down(d, ranges.duration)
         } else if degenerate(ranges.duration) {

@@ -166,7 +166,7 @@ impl<'a> Problem<'a> {
             lin_d_hi: vec![0.0; n],
         };
         p.static_bounds();
-        let (alpha, beta, gamma) = criteria.linear_weights3(&p.ranges);
+        let (alpha, beta, gamma) = criteria.linear_weights(&p.ranges);
         (p.alpha, p.beta, p.gamma_per_agent) = (alpha, beta, gamma / p.n_agents as f64);
         let (mut lin, mut lin_d) = (vec![0.0; n], vec![0.0; n]);
         let na = p.n_agents;
@@ -420,8 +420,8 @@ impl<'a> Problem<'a> {
         // one choice with the least cost of another.
         let plain = self.criteria.rate(q[r], c[r], dmax, &self.ranges, certainty);
         let values = (q[r], c[r], dmax);
-        let linear = self.criteria.rate_linear(lin[r], values, &self.ranges, certainty);
-        let with_duration = self.criteria.rate_linear_with(lin_d[r], true, values, &self.ranges, certainty);
+        let linear = self.criteria.rate_linear(lin[r], false, values, &self.ranges, certainty);
+        let with_duration = self.criteria.rate_linear(lin_d[r], true, values, &self.ranges, certainty);
         plain.min(linear).min(with_duration)
     }
 

@@ -144,7 +144,8 @@ impl Agent {
         let bids = self.bids.get(&m).cloned().unwrap_or_default();
         let able: Vec<(&String, Estimate)> = bids.iter().filter_map(|(a, e)| e.map(|e| (a, e))).filter(|(_, e)| e.quality > 0.0).collect();
         if able.is_empty() {
-            return (self.tree.agents_of(m)[0].clone(), None);
+            // No agent can do it: the first that owns it (validation gives every method one) keeps it.
+            return (self.tree.agents_of(m).first().cloned().unwrap_or_default(), None);
         }
         let range = |f: fn(&Estimate) -> f64| {
             let v = able.iter().map(|(_, e)| f(e));
