@@ -26,7 +26,8 @@ fn shape() -> impl Strategy<Value = Shape> {
     })
 }
 
-/// Renders a shape as a native mission file; `enables` pairs index the methods.
+/// Renders a shape as a native mission file; `enables` pairs index the methods
+/// (below 20) or the tasks (20 and up).
 fn render(root: &Shape, enables: &[(usize, usize)]) -> String {
     let mut tasks = String::new();
     let mut methods = String::new();
@@ -61,12 +62,13 @@ fn render(root: &Shape, enables: &[(usize, usize)]) -> String {
         s => s.clone(),
     };
     walk(&root, &mut tasks, &mut methods, &mut count);
-    let n = count.1;
+    let (n_tasks, n) = count;
+    let end = |x: usize| if x >= 20 { format!("t{}", (x - 20) % n_tasks) } else { format!("m{}", x % n) };
     let mut nles = String::new();
     for (k, &(x, y)) in enables.iter().enumerate() {
-        let (a, b) = (x % n, y % n);
-        if a < b {
-            nles.push_str(&format!("[[nle]]\nlabel = \"e{k}\"\nkind = \"enables\"\nfrom = \"m{a}\"\nto = \"m{b}\"\ndelay_s = 1\n\n"));
+        let (a, b) = (end(x), end(y));
+        if (x >= 20 || y >= 20 || x % n < y % n) && a != b {
+            nles.push_str(&format!("[[nle]]\nlabel = \"e{k}\"\nkind = \"enables\"\nfrom = \"{a}\"\nto = \"{b}\"\ndelay_s = 1\n\n"));
         }
     }
     format!("agents = [\"a\", \"b\"]\nroot = \"t0\"\n\n{tasks}{methods}{nles}")
@@ -77,6 +79,13 @@ fn mission() -> impl Strategy<Value = Tree> {
         let src = render(&s, &e);
         parse_toml("random.toml", &src).unwrap_or_else(|err| panic!("{err}\n{src}"))
     })
+}
+
+/// Missions whose enables may also start or end at tasks (those the validation
+/// refuses, such as cycles, are left out).
+fn mission_with_task_enables() -> impl Strategy<Value = Tree> {
+    (shape(), prop::collection::vec((0usize..40, 0usize..40), 1..5))
+        .prop_filter_map("invalid mission", |(s, e)| parse_toml("random.toml", &render(&s, &e)).ok())
 }
 
 fn criteria() -> impl Strategy<Value = Criteria> {
@@ -97,28 +106,39 @@ fn check_precedences(plan: &Plan, start: &HashMap<String, f64>, end: &HashMap<St
     Ok(())
 }
 
+/// The branch-and-bound best (and best three) have the ratings of brute force's.
+fn same_best_as_brute_force(tree: &Tree, crit: &Criteria) -> Result<(), TestCaseError> {
+    let stats = Stats::from_tree(tree);
+    let brute = all_alternatives(tree, &stats, crit, 100_000);
+    let best = best_alternative(tree, &stats, crit);
+    match (brute, best) {
+        (Ok(all), Ok(b)) => {
+            prop_assert!((all[0].rating - b.rating).abs() < 1e-9, "bnb {} brute {}", b.rating, all[0].rating);
+            let k = best_alternatives(tree, &stats, crit, 3).unwrap();
+            for (x, y) in k.iter().zip(all.iter()) {
+                prop_assert!((x.rating - y.rating).abs() < 1e-9);
+            }
+            for a in &all {
+                prop_assert!(a.quality > 0.0);
+            }
+        }
+        (Err(_), Err(_)) => {}
+        (a, b) => prop_assert!(false, "brute {:?} vs bnb {:?}", a.map(|v| v.len()), b.map(|x| x.rating)),
+    }
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(96))]
 
     #[test]
     fn best_equals_brute_force(tree in mission(), crit in criteria()) {
-        let stats = Stats::from_tree(&tree);
-        let brute = all_alternatives(&tree, &stats, &crit, 100_000);
-        let best = best_alternative(&tree, &stats, &crit);
-        match (brute, best) {
-            (Ok(all), Ok(b)) => {
-                prop_assert!((all[0].rating - b.rating).abs() < 1e-9, "bnb {} brute {}", b.rating, all[0].rating);
-                let k = best_alternatives(&tree, &stats, &crit, 3).unwrap();
-                for (x, y) in k.iter().zip(all.iter()) {
-                    prop_assert!((x.rating - y.rating).abs() < 1e-9);
-                }
-                for a in &all {
-                    prop_assert!(a.quality > 0.0);
-                }
-            }
-            (Err(_), Err(_)) => {}
-            (a, b) => prop_assert!(false, "brute {:?} vs bnb {:?}", a.map(|v| v.len()), b.map(|x| x.rating)),
-        }
+        same_best_as_brute_force(&tree, &crit)?;
+    }
+
+    #[test]
+    fn best_equals_brute_force_with_task_enables(tree in mission_with_task_enables(), crit in criteria()) {
+        same_best_as_brute_force(&tree, &crit)?;
     }
 
     #[test]

@@ -3,10 +3,13 @@
 //! An alternative is fixed by the choices at the tasks whose QAF picks children
 //! (one child for q_max-like QAFs, a non-empty subset for q_sum). The choices are
 //! decision variables visited in depth-first order; a partial assignment is bounded by
-//! an optimistic quality (undecided subtrees at their best, enables assumed met,
-//! facilitation assumed, hindering ignored), a pessimistic-free cost and duration
-//! (only what is surely included), and the rating is monotone in those, so pruning a
-//! branch whose bound is below the k-th best rating found never loses an optimum.
+//! an optimistic quality (undecided subtrees at their best, enables assumed met until
+//! the enabler is surely out, facilitation assumed, hindering ignored), a
+//! pessimistic-free cost and duration (only what is surely included), and the rating
+//! is monotone in those, so pruning a branch whose bound is below the k-th best rating
+//! found never loses an optimum. The tightest of these bounds is Lagrangian (see
+//! `Problem::dual_bound`): it prices the two things that couple otherwise separate
+//! choices, the makespan (a max over agents) and enables between branches.
 
 use super::criteria::{Criteria, Ranges};
 use super::stats::Stats;
@@ -17,6 +20,13 @@ use crate::qaf::{Choice, Qaf};
 
 /// Support points kept when distributions are combined for certainty ratings.
 const CLUSTER_POINTS: usize = 16;
+
+/// Agent weightings tried per bound (see `Problem::dual_bound`).
+const ROOT_DUAL_STEPS: usize = 200;
+/// Price updates without progress after which the prices are taken as found.
+const STALL_STEPS: usize = 20;
+/// Steps of a branch's bound, from its parent's prices.
+const BRANCH_DUAL_STEPS: usize = 2;
 
 /// A rated alternative.
 #[derive(Debug, Clone, PartialEq)]
@@ -55,6 +65,7 @@ struct Var {
 
 /// The precomputed problem: variables, orders, static bounds.
 struct Problem<'a> {
+    spare: std::cell::RefCell<Option<Scratch>>,
     tree: &'a Tree,
     stats: &'a Stats,
     criteria: &'a Criteria,
@@ -73,17 +84,113 @@ struct Problem<'a> {
     /// Least per-agent durations of any alternative of each node (n × agents).
     d_lo: Vec<f64>,
     has_shared: Vec<bool>,
+    /// Whether a method in each node's subtree is the target of an enables (its
+    /// optimistic quality drops to 0 once the enabler is surely left out).
+    enabled_inside: Vec<bool>,
+    /// (enabler, enabled method) of every enables, through the tasks it targets.
+    enable_pairs: Vec<(NodeId, NodeId)>,
+    /// Per node: the pairs it enables, and (for methods) the pairs enabling it.
+    pairs_from: Vec<Vec<usize>>,
+    pairs_into: Vec<Vec<usize>>,
+    /// Index of each node's first parent-child edge (n + 1 entries).
+    edge_start: Vec<usize>,
+    /// Tasks whose subtree has only AND-sums of methods with nothing to choose, no
+    /// shared node, weight or enables end: their value at any prices follows from
+    /// their own totals, so the Lagrangian passes treat them as leaves.
+    plain_and: Vec<bool>,
+    /// Post-order without the nodes under a `plain_and` task.
+    dual_order: Vec<NodeId>,
     ranges: Ranges,
     /// The rating's weights of quality and cost (see `Criteria::linear_weights`).
     alpha: f64,
     beta: f64,
-    /// The weight of duration, spread evenly over the agents (the makespan is at
-    /// least the agents' mean busy time).
-    gamma_per_agent: f64,
+    /// The rating's weight of duration (the makespan).
+    gamma: f64,
     /// Highest α·q − β·c any alternative of each node can have.
     lin_hi: Vec<f64>,
-    /// Highest α·q − β·c − γ·(mean of the agents' durations) of each node.
-    lin_d_hi: Vec<f64>,
+}
+
+/// The Lagrangian prices of a bound (see `Problem::dual_bound`); a branch starts
+/// from its parent's best ones.
+#[derive(Debug, Clone)]
+struct Prices {
+    /// Weight of each agent's busy time.
+    lambda: Vec<f64>,
+    /// Price of each enables pair.
+    mu: Vec<f64>,
+}
+
+impl Prices {
+    fn new(p: &Problem<'_>) -> Prices {
+        Prices {
+            lambda: vec![1.0 / p.n_agents as f64; p.n_agents],
+            mu: vec![0.0; p.enable_pairs.len()],
+        }
+    }
+}
+
+/// Buffers of one bound, kept between calls (a bound is computed hundreds of
+/// times per search).
+struct Scratch {
+    q: Vec<f64>,
+    c: Vec<f64>,
+    d: Vec<f64>,
+    lin: Vec<f64>,
+    dual: Dual,
+}
+
+impl Scratch {
+    fn new(p: &Problem<'_>) -> Scratch {
+        let n = p.tree.nodes.len();
+        let z = vec![0.0; n];
+        Scratch { q: z.clone(), c: z.clone(), d: vec![0.0; n * p.n_agents], lin: z, dual: Dual::new(p, Prices::new(p)) }
+    }
+}
+
+/// How a node takes part in the maximiser of a Lagrangian pass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Mode {
+    /// Not in the alternative.
+    Out,
+    /// In, with quality > 0 (its quality counts).
+    Alive,
+    /// In, with quality 0 (only its cost and time count).
+    Dead,
+}
+
+/// Scratch of one Lagrangian bound.
+struct Dual {
+    prices: Prices,
+    /// Highest relaxed value of each node when it achieves quality (−∞ if it cannot).
+    alive: Vec<f64>,
+    /// Highest relaxed value of each node when its quality does not count.
+    dead: Vec<f64>,
+    /// Per parent-child edge: the child's mode in the maximiser of the parent
+    /// alive, and of the parent dead.
+    pick_alive: Vec<Mode>,
+    pick_dead: Vec<Mode>,
+    /// Most that each node's subtree's sources can earn.
+    earn: Vec<f64>,
+    /// Nodes whose value is their own bound (the maximiser inside is unknown).
+    capped: Vec<bool>,
+    mode: Vec<Mode>,
+}
+
+impl Dual {
+    fn new(p: &Problem<'_>, prices: Prices) -> Dual {
+        let n = p.tree.nodes.len();
+        let edges = p.edge_start[n];
+        Dual {
+            prices,
+            alive: vec![0.0; n],
+            dead: vec![0.0; n],
+            pick_alive: vec![Mode::Out; edges],
+            pick_dead: vec![Mode::Out; edges],
+            earn: vec![0.0; n],
+            capped: vec![false; n],
+            mode: vec![Mode::Out; n],
+        }
+    }
 }
 
 impl<'a> Problem<'a> {
@@ -143,6 +250,7 @@ impl<'a> Problem<'a> {
             .collect();
         let affecting = nle::affecting(tree);
         let mut p = Problem {
+            spare: std::cell::RefCell::new(None),
             tree,
             stats,
             criteria,
@@ -158,27 +266,87 @@ impl<'a> Problem<'a> {
             c_lo: vec![0.0; n],
             d_lo: vec![0.0; n * tree.agents.len().max(1)],
             has_shared: vec![false; n],
+            enabled_inside: vec![false; n],
+            enable_pairs: Vec::new(),
+            pairs_from: vec![Vec::new(); n],
+            pairs_into: vec![Vec::new(); n],
+            plain_and: vec![false; n],
+            dual_order: Vec::new(),
+            edge_start: std::iter::once(0)
+                .chain((0..n).scan(0, |acc, i| {
+                    *acc += tree.children(NodeId(i)).len();
+                    Some(*acc)
+                }))
+                .collect(),
             ranges: Ranges { quality: (0.0, 1.0), cost: (0.0, 1.0), duration: (0.0, 1.0) },
             alpha: 0.0,
             beta: 0.0,
-            gamma_per_agent: 0.0,
+            gamma: 0.0,
             lin_hi: vec![0.0; n],
-            lin_d_hi: vec![0.0; n],
         };
         p.static_bounds();
-        let (alpha, beta, gamma) = criteria.linear_weights(&p.ranges);
-        (p.alpha, p.beta, p.gamma_per_agent) = (alpha, beta, gamma / p.n_agents as f64);
-        let (mut lin, mut lin_d) = (vec![0.0; n], vec![0.0; n]);
-        let na = p.n_agents;
+        p.find_plain_and();
+        for m in 0..n {
+            if tree.qaf(NodeId(m)).is_some() {
+                continue;
+            }
+            for &k in &p.affecting[m] {
+                let e = &tree.nles[k];
+                if let (crate::model::NleKind::Enables, Some(src)) = (&e.kind, e.from_node()) {
+                    let j = p.enable_pairs.len();
+                    p.enable_pairs.push((src, NodeId(m)));
+                    p.pairs_from[src.0].push(j);
+                    p.pairs_into[m].push(j);
+                }
+            }
+        }
+        (p.alpha, p.beta, p.gamma) = criteria.linear_weights(&p.ranges);
+        let mut lin = vec![0.0; n];
         for &id in &p.post_order {
             let includes = vec![None; tree.children(id).len()];
-            let (q, c) = (p.q_hi[id.0], p.c_lo[id.0]);
-            let busy: f64 = p.d_lo[id.0 * na..(id.0 + 1) * na].iter().sum();
-            lin[id.0] = p.linear_hi(id, &includes, &lin, p.alpha * q - p.beta * c);
-            lin_d[id.0] = p.linear_hi(id, &includes, &lin_d, p.alpha * q - p.beta * c - p.gamma_per_agent * busy);
+            lin[id.0] = p.linear_hi(id, &includes, &lin, p.alpha * p.q_hi[id.0] - p.beta * p.c_lo[id.0]);
         }
-        (p.lin_hi, p.lin_d_hi) = (lin, lin_d);
+        p.lin_hi = lin;
         p
+    }
+
+    /// Sets `plain_and` and `dual_order` (after the enables pairs are known).
+    fn find_plain_and(&mut self) {
+        let tree = self.tree;
+        let mut plain = vec![false; tree.nodes.len()];
+        let mut ends = vec![false; tree.nodes.len()];
+        for e in &tree.nles {
+            for end in [e.from_node(), e.to_node()].into_iter().flatten() {
+                ends[end.0] = true;
+            }
+        }
+        for &id in &self.post_order {
+            let i = id.0;
+            let node = tree.node(id);
+            let simple = !ends[i] && node.supertasks.len() <= 1 && !self.enabled_inside[i];
+            plain[i] = simple
+                && match tree.qaf(id) {
+                    None => true,
+                    Some(q) => {
+                        matches!(q, Qaf::SumAll | Qaf::SeqSum)
+                            && tree.children(id).iter().all(|c| plain[c.0] && (tree.node(*c).weight - 1.0).abs() <= 1e-12)
+                    }
+                };
+        }
+        // Only tasks become leaves; methods are leaves already.
+        for (i, p) in plain.iter_mut().enumerate() {
+            *p &= tree.qaf(NodeId(i)).is_some();
+        }
+        let mut hidden = vec![false; tree.nodes.len()];
+        for &id in self.post_order.iter().rev() {
+            if hidden[id.0] || plain[id.0] {
+                for c in tree.children(id) {
+                    hidden[c.0] = true;
+                }
+            }
+        }
+        self.dual_order = self.post_order.iter().copied().filter(|id| !hidden[id.0]).collect();
+        self.plain_and = plain;
     }
 
     /// Highest linear value (α·q − β·c, maybe − γ·duration) of node `id` given its
@@ -229,6 +397,12 @@ impl<'a> Problem<'a> {
         for &id in &self.post_order.clone() {
             let node = self.tree.node(id);
             self.has_shared[id.0] = node.supertasks.len() > 1;
+            self.enabled_inside[id.0] = match &node.kind {
+                NodeKind::Method(_) => {
+                    self.affecting[id.0].iter().any(|&k| matches!(self.tree.nles[k].kind, crate::model::NleKind::Enables))
+                }
+                NodeKind::Task(t) => t.subtasks.iter().any(|c| self.enabled_inside[c.0]),
+            };
             self.min_var[id.0] = self.var_of[id.0];
             match &node.kind {
                 NodeKind::Method(_) => {
@@ -308,11 +482,17 @@ impl<'a> Problem<'a> {
 
     /// Reach of every node: Some(true) surely, Some(false) surely not, None maybe.
     fn reach(&self, values: &[u32], decided: usize) -> Vec<Option<bool>> {
+        self.reach_over(&self.post_order, values, decided)
+    }
+
+    /// [`Problem::reach`] for the nodes of `order` (a post-order closed under
+    /// parents); the others stay `Some(false)`.
+    fn reach_over(&self, order: &[NodeId], values: &[u32], decided: usize) -> Vec<Option<bool>> {
         let n = self.tree.nodes.len();
         let mut reach = vec![Some(false); n];
         reach[self.tree.root.0] = Some(true);
         // Reverse post-order visits parents before children.
-        for &id in self.post_order.iter().rev() {
+        for &id in order.iter().rev() {
             let r = reach[id.0];
             if r == Some(false) {
                 continue;
@@ -336,24 +516,40 @@ impl<'a> Problem<'a> {
 
     /// Upper bound of the rating over all completions of a partial assignment: the
     /// best quality, least cost and least per-agent durations any completion can have.
-    fn bound(&self, values: &[u32], decided: usize) -> f64 {
-        let n = self.tree.nodes.len();
+    fn bound(&self, values: &[u32], decided: usize, prices: &mut Prices, steps: usize) -> f64 {
+        let mut scratch = self.spare.take().unwrap_or_else(|| Scratch::new(self));
+        let b = self.bound_in(&mut scratch, values, decided, prices, steps);
+        self.spare.replace(Some(scratch));
+        b
+    }
+
+    fn bound_in(&self, scratch: &mut Scratch, values_of: &[u32], decided: usize, prices: &mut Prices, steps: usize) -> f64 {
+        let values = values_of;
         let na = self.n_agents;
-        let mut q = vec![0.0; n];
-        let mut c = vec![0.0; n];
-        let mut d = vec![0.0; n * na];
-        let (mut lin, mut lin_d) = (vec![0.0; n], vec![0.0; n]);
-        for &id in &self.post_order {
+        let Scratch { q, c, d, lin, dual } = scratch;
+        // Nodes under a `plain_and` task keep their static values: skip them.
+        let reach = if self.enabled_inside[self.tree.root.0] { self.reach_over(&self.dual_order, values, decided) } else { Vec::new() };
+        for &id in &self.dual_order {
             let i = id.0;
-            if self.min_var[i] >= decided {
+            if self.min_var[i] >= decided && !self.enabled_inside[i] {
                 q[i] = self.q_hi[i];
                 c[i] = self.c_lo[i];
                 d[i * na..(i + 1) * na].copy_from_slice(&self.d_lo[i * na..(i + 1) * na]);
                 lin[i] = self.lin_hi[i];
-                lin_d[i] = self.lin_d_hi[i];
                 continue;
             }
-            let Some(qaf) = self.tree.qaf(id) else { continue };
+            let Some(qaf) = self.tree.qaf(id) else {
+                // A method some of whose enablers are surely left out achieves nothing.
+                let disabled = self.affecting[i].iter().any(|&k| {
+                    let e = &self.tree.nles[k];
+                    matches!(e.kind, crate::model::NleKind::Enables) && e.from_node().is_some_and(|s| reach[s.0] == Some(false))
+                });
+                q[i] = if disabled { 0.0 } else { self.q_hi[i] };
+                c[i] = self.c_lo[i];
+                d[i * na..(i + 1) * na].copy_from_slice(&self.d_lo[i * na..(i + 1) * na]);
+                lin[i] = self.alpha * q[i] - self.beta * c[i];
+                continue;
+            };
             let kids = self.tree.children(id);
             let mut chosen = Vec::with_capacity(kids.len());
             let mut cost = 0.0;
@@ -405,10 +601,7 @@ impl<'a> Problem<'a> {
             }
             c[i] = cost;
             d[i * na..(i + 1) * na].copy_from_slice(&dur);
-            let own = self.alpha * q[i] - self.beta * c[i];
-            let busy: f64 = d[i * na..(i + 1) * na].iter().sum();
-            lin[i] = self.linear_hi(id, &incs, &lin, own);
-            lin_d[i] = self.linear_hi(id, &incs, &lin_d, own - self.gamma_per_agent * busy);
+            lin[i] = self.linear_hi(id, &incs, lin, self.alpha * q[i] - self.beta * c[i]);
         }
         let r = self.tree.root.0;
         if q[r] <= 0.0 {
@@ -421,8 +614,219 @@ impl<'a> Problem<'a> {
         let plain = self.criteria.rate(q[r], c[r], dmax, &self.ranges, certainty);
         let values = (q[r], c[r], dmax);
         let linear = self.criteria.rate_linear(lin[r], false, values, &self.ranges, certainty);
-        let with_duration = self.criteria.rate_linear(lin_d[r], true, values, &self.ranges, certainty);
+        let dual = self.dual_bound(values_of, decided, (q, c, d), prices, steps, dual);
+        let with_duration = self.criteria.rate_linear(dual, true, values, &self.ranges, certainty);
         plain.min(linear).min(with_duration)
+    }
+
+    /// Least upper bound found of α·q − β·c − γ·makespan over the completions of a
+    /// partial assignment, by Lagrangian relaxation of what couples the choices:
+    /// - the makespan is at least Σ λ_a·d_a for any agent weights λ (λ ≥ 0, Σ λ = 1);
+    /// - an enabled method counts its quality only if its enabler is in
+    ///   (y ≤ reached(source)); relaxed with a price μ ≥ 0 that the method pays
+    ///   for its quality and the source earns when it is in.
+    ///
+    /// Then every value adds up over the tree like quality and cost, and each
+    /// (λ, μ) gives a valid bound; a few subgradient steps look for the tightest.
+    fn dual_bound(&self, values: &[u32], decided: usize, (q, c, d): (&[f64], &[f64], &[f64]), prices: &mut Prices, steps: usize, dual: &mut Dual) -> f64 {
+        dual.prices.clone_from(prices);
+        let mut best = f64::INFINITY;
+        let mut stalled = 0;
+        for step in 0..steps {
+            let v = self.dual_pass(values, decided, (q, c, d), dual);
+            if v < best - 1e-12 {
+                stalled = 0;
+            } else {
+                stalled += 1;
+                if stalled >= STALL_STEPS {
+                    break;
+                }
+            }
+            if v < best {
+                best = v;
+                prices.clone_from(&dual.prices);
+            }
+            // Warm starts take smaller steps.
+            let size = if steps >= ROOT_DUAL_STEPS { 1.0 } else { 0.3 } / (step as f64 + 1.0);
+            if !self.dual_step(dual, d, size) {
+                break;
+            }
+        }
+        best
+    }
+
+    /// One subgradient step on λ and μ from the last pass's maximiser; false when
+    /// nothing is left to move (the bound is then the best these prices give).
+    fn dual_step(&self, dual: &mut Dual, d: &[f64], shrink: f64) -> bool {
+        let na = self.n_agents;
+        // Trace the maximiser down from the root, parents before children.
+        dual.mode.iter_mut().for_each(|m| *m = Mode::Out);
+        dual.mode[self.tree.root.0] = Mode::Alive;
+        let mut load = vec![0.0; na];
+        for &id in self.dual_order.iter().rev() {
+            let i = id.0;
+            let picks = match dual.mode[i] {
+                Mode::Out => continue,
+                Mode::Alive => &dual.pick_alive,
+                Mode::Dead => &dual.pick_dead,
+            };
+            let kids = self.tree.children(id);
+            if kids.is_empty() || dual.capped[i] || self.plain_and[i] {
+                load.iter_mut().zip(&d[i * na..(i + 1) * na]).for_each(|(l, x)| *l += x);
+                continue;
+            }
+            for (k, c) in kids.iter().enumerate() {
+                let m = picks[self.edge_start[i] + k];
+                // A shared node takes the strongest mode any parent gives it.
+                if m == Mode::Alive || dual.mode[c.0] == Mode::Out {
+                    dual.mode[c.0] = m;
+                }
+            }
+        }
+        let mut moved = false;
+        for (j, &(src, target)) in self.enable_pairs.iter().enumerate() {
+            // +1: the source is in but the target gets nothing (lower the price);
+            // −1: the target counts without its source (raise it).
+            let slack = (dual.mode[src.0] != Mode::Out) as i8 - (dual.mode[target.0] == Mode::Alive) as i8;
+            let mu = &mut dual.prices.mu[j];
+            if slack == 0 || (slack > 0 && *mu == 0.0) {
+                continue;
+            }
+            // A price may have to cover a whole branch's value, not just the
+            // target's quality: the steps start at twice that.
+            let step = 2.0 * self.alpha * self.q_hi[target.0] * shrink;
+            *mu = (*mu - step * slack as f64).max(0.0);
+            moved = true;
+        }
+        if na > 1 && self.gamma > 0.0 {
+            let (mn, mx) = load.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+            if mx - mn > 1e-12 {
+                // Weigh the busy agents more.
+                let lambda = &mut dual.prices.lambda;
+                for (l, &x) in lambda.iter_mut().zip(&load) {
+                    *l *= (shrink * (x - mn) / (mx - mn)).exp();
+                }
+                let s: f64 = lambda.iter().sum();
+                lambda.iter_mut().for_each(|l| *l /= s);
+                moved = true;
+            }
+        }
+        moved
+    }
+
+    /// One pass of [`Problem::dual_bound`] at the prices in `dual`: each node's
+    /// highest relaxed value alive and dead, and the children's modes that reach
+    /// them; returns the root's alive value (an alternative needs root quality).
+    fn dual_pass(&self, values: &[u32], decided: usize, (q, c, d): (&[f64], &[f64], &[f64]), dual: &mut Dual) -> f64 {
+        let na = self.n_agents;
+        let Dual { prices: Prices { lambda, mu, .. }, alive, dead, earn, pick_alive, pick_dead, capped, .. } = dual;
+        for &id in &self.dual_order {
+            let i = id.0;
+            let weighted: f64 = d[i * na..(i + 1) * na].iter().zip(lambda.iter()).map(|(x, l)| x * l).sum();
+            if self.plain_and[i] {
+                // Its own values are exact (see `plain_and`).
+                capped[i] = false;
+                dead[i] = -self.beta * c[i] - self.gamma * weighted;
+                alive[i] = if q[i] > 0.0 { dead[i] + self.alpha * q[i] } else { f64::NEG_INFINITY };
+                earn[i] = 0.0;
+                continue;
+            }
+            let earned: f64 = self.pairs_from[i].iter().map(|&j| mu[j]).sum();
+            let kids = self.tree.children(id);
+            earn[i] = earned + kids.iter().map(|k| earn[k.0]).sum::<f64>();
+            // The node's own optimistic values, plus whatever its subtree's sources
+            // can earn, bound both values.
+            let own_dead = -self.beta * c[i] - self.gamma * weighted + earn[i];
+            let own_alive = if q[i] > 0.0 { own_dead + self.alpha * q[i] } else { f64::NEG_INFINITY };
+            capped[i] = true;
+            alive[i] = own_alive;
+            dead[i] = own_dead;
+            let Some(qaf) = self.tree.qaf(id) else {
+                capped[i] = false;
+                let price: f64 = self.pairs_into[i].iter().map(|&j| mu[j]).sum();
+                alive[i] = own_alive - price;
+                continue;
+            };
+            if self.has_shared[i] || kids.iter().any(|k| (self.tree.node(*k).weight - 1.0).abs() > 1e-12) {
+                continue;
+            }
+            let e0 = self.edge_start[i];
+            let inc = |k: usize| match qaf.choice() {
+                Choice::All => Some(true),
+                _ => self.includes(values, decided, id, k),
+            };
+            let (mut a, mut z) = (0.0, 0.0);
+            match qaf {
+                // AND: alive when every child is.
+                Qaf::SumAll | Qaf::SeqSum => {
+                    for (k, ch) in kids.iter().enumerate() {
+                        a += alive[ch.0];
+                        z += dead[ch.0];
+                        pick_alive[e0 + k] = Mode::Alive;
+                        pick_dead[e0 + k] = Mode::Dead;
+                    }
+                    // (Dead with live children is below `z`: their quality is lost
+                    // anyway, and `dead` bounds a child's value without quality.)
+                }
+                // One child, alive with it.
+                Qaf::Max | Qaf::ExactlyOne | Qaf::Last => {
+                    let (mut ka, mut kz) = (usize::MAX, usize::MAX);
+                    for k in (0..kids.len()).filter(|&k| inc(k) != Some(false)) {
+                        if ka == usize::MAX || alive[kids[k].0] > alive[kids[ka].0] {
+                            ka = k;
+                        }
+                        if kz == usize::MAX || dead[kids[k].0] > dead[kids[kz].0] {
+                            kz = k;
+                        }
+                    }
+                    if ka == usize::MAX {
+                        continue;
+                    }
+                    (a, z) = (alive[kids[ka].0], dead[kids[kz].0]);
+                    for k in 0..kids.len() {
+                        pick_alive[e0 + k] = if k == ka { Mode::Alive } else { Mode::Out };
+                        pick_dead[e0 + k] = if k == kz { Mode::Dead } else { Mode::Out };
+                    }
+                }
+                // A subset: each child in (alive or dead) or out, an upper bound
+                // that forgets "at least one".
+                Qaf::Sum => {
+                    for (k, ch) in kids.iter().enumerate() {
+                        let sure = inc(k) == Some(true);
+                        let out = if sure { f64::NEG_INFINITY } else { 0.0 };
+                        let (va, vz) = (alive[ch.0], dead[ch.0]);
+                        let (best, m) = if va >= vz { (va, Mode::Alive) } else { (vz, Mode::Dead) };
+                        if inc(k) == Some(false) {
+                            pick_alive[e0 + k] = Mode::Out;
+                            pick_dead[e0 + k] = Mode::Out;
+                            continue;
+                        }
+                        if best >= out {
+                            a += best;
+                            pick_alive[e0 + k] = m;
+                        } else {
+                            pick_alive[e0 + k] = Mode::Out;
+                        }
+                        if vz >= out {
+                            z += vz;
+                            pick_dead[e0 + k] = Mode::Dead;
+                        } else {
+                            pick_dead[e0 + k] = Mode::Out;
+                        }
+                    }
+                }
+                _ => continue,
+            }
+            a += earned;
+            z += earned;
+            // The own bound binds only when it is below the children's (beyond
+            // rounding: sums of the same numbers in another order).
+            let tol = 1e-9 * (1.0 + own_dead.abs() + own_alive.abs().min(1e300));
+            capped[i] = a > own_alive + tol || z > own_dead + tol;
+            alive[i] = a.min(own_alive);
+            dead[i] = z.min(own_dead);
+        }
+        alive[self.tree.root.0]
     }
 
     /// The set of active nodes of a full assignment (None if a subset choice is empty).
@@ -583,7 +987,7 @@ impl<'a> Problem<'a> {
 
     /// Whether variable `i` matters (its task may be reached) under decisions `[0, i)`.
     fn relevant(&self, values: &[u32], i: usize) -> bool {
-        self.reach(values, i)[self.vars[i].task.0] != Some(false)
+        self.reach_over(&self.dual_order, values, i)[self.vars[i].task.0] != Some(false)
     }
 }
 
@@ -604,6 +1008,9 @@ struct Best {
 }
 
 impl Best {
+    fn is_full(&self) -> bool {
+        self.found.len() >= self.k
+    }
     fn threshold(&self) -> f64 {
         if self.found.len() < self.k { f64::NEG_INFINITY } else { self.found[self.found.len() - 1].rating }
     }
@@ -620,7 +1027,7 @@ impl Best {
     }
 }
 
-fn branch(p: &Problem<'_>, values: &mut Vec<u32>, i: usize, best: &mut Best) {
+fn branch(p: &Problem<'_>, values: &mut Vec<u32>, i: usize, prices: &Prices, best: &mut Best) {
     if i == p.vars.len() {
         if let Some(a) = p.alternative(values) {
             best.offer(a);
@@ -629,22 +1036,25 @@ fn branch(p: &Problem<'_>, values: &mut Vec<u32>, i: usize, best: &mut Best) {
     }
     if !p.relevant(values, i) {
         values[i] = 0;
-        branch(p, values, i + 1, best);
+        branch(p, values, i + 1, prices, best);
         return;
     }
-    let mut options: Vec<(f64, u32)> = (0..p.domain(i))
+    let mut options: Vec<(f64, u32, Prices)> = (0..p.domain(i))
         .map(|v| {
             values[i] = v;
-            (p.bound(values, i + 1), v)
+            let mut pr = prices.clone();
+            (p.bound(values, i + 1, &mut pr, BRANCH_DUAL_STEPS), v, pr)
         })
         .collect();
     options.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-    for (bound, v) in options {
-        if bound == f64::NEG_INFINITY || bound < best.threshold() - 1e-12 {
+    for (bound, v, pr) in options {
+        // A completion no better than the k-th best found would not be kept: ties
+        // with it are pruned too (the first one found stays).
+        if bound == f64::NEG_INFINITY || (best.is_full() && bound <= best.threshold() + 1e-12) {
             break;
         }
         values[i] = v;
-        branch(p, values, i + 1, best);
+        branch(p, values, i + 1, &pr, best);
     }
 }
 
@@ -653,7 +1063,9 @@ pub fn best_alternatives(tree: &Tree, stats: &Stats, criteria: &Criteria, k: usi
     let p = Problem::new(tree, stats, criteria);
     let mut best = Best { k: k.max(1), found: Vec::new() };
     let mut values = vec![0; p.vars.len()];
-    branch(&p, &mut values, 0, &mut best);
+    let mut prices = Prices::new(&p);
+    p.bound(&values, 0, &mut prices, ROOT_DUAL_STEPS);
+    branch(&p, &mut values, 0, &prices, &mut best);
     if best.found.is_empty() {
         return Err(DtcError::NoAlternative);
     }

@@ -12,10 +12,30 @@ pub struct Pos {
 impl Pos {
     /// Position of byte `offset` in `src`.
     pub fn of_offset(src: &str, offset: usize) -> Pos {
-        let offset = offset.min(src.len());
-        let before = &src[..floor_char_boundary(src, offset)];
-        let line = before.matches('\n').count() + 1;
-        let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        LineIndex::new(src).pos(offset)
+    }
+}
+
+/// Line starts of a source, for many positions in one file (each a binary search,
+/// not a scan from the top).
+#[derive(Debug, Clone)]
+pub struct LineIndex<'a> {
+    src: &'a str,
+    starts: Vec<usize>,
+}
+
+impl<'a> LineIndex<'a> {
+    /// Indexes `src`.
+    pub fn new(src: &'a str) -> Self {
+        let starts = std::iter::once(0).chain(src.match_indices('\n').map(|(i, _)| i + 1)).collect();
+        LineIndex { src, starts }
+    }
+
+    /// Position of byte `offset` (past the end: the end).
+    pub fn pos(&self, offset: usize) -> Pos {
+        let offset = floor_char_boundary(self.src, offset.min(self.src.len()));
+        let line = self.starts.partition_point(|&s| s <= offset);
+        let column = self.src[self.starts[line - 1]..offset].chars().count() + 1;
         Pos { line, column }
     }
 }
@@ -76,6 +96,11 @@ mod tests {
         assert_eq!(Pos::of_offset(src, 4), Pos { line: 2, column: 2 });
         assert_eq!(Pos::of_offset(src, 8), Pos { line: 3, column: 1 });
         assert_eq!(Pos::of_offset(src, 999), Pos { line: 3, column: 2 });
+        let index = LineIndex::new(src);
+        // Inside the two-byte é: its start.
+        assert_eq!(index.pos(6), Pos { line: 2, column: 3 });
+        assert_eq!(index.pos(7), Pos { line: 2, column: 4 });
+        assert_eq!(index.pos(3), Pos { line: 2, column: 1 });
     }
 
     #[test]

@@ -26,7 +26,7 @@
 //! ```
 
 use super::draft::{Draft, DraftNle, DraftNode, DraftOutcome, DraftResource, Located};
-use super::error::{ParseError, Pos};
+use super::error::{LineIndex, ParseError, Pos};
 use crate::distribution::Distribution;
 use crate::model::{Endpoint, NleKind, NodeKind, Powers, Tree, UseModel};
 use serde::{Deserialize, Serialize};
@@ -171,12 +171,12 @@ fn no_overload() -> f64 {
 
 struct Reader<'a> {
     file: &'a str,
-    src: &'a str,
+    lines: LineIndex<'a>,
 }
 
 impl Reader<'_> {
     fn pos(&self, span: Range<usize>) -> Pos {
-        Pos::of_offset(self.src, span.start)
+        self.lines.pos(span.start)
     }
     fn loc(&self, s: &Spanned<String>) -> Located {
         Located { text: s.get_ref().clone(), pos: self.pos(s.span()) }
@@ -198,7 +198,7 @@ pub fn parse_toml(file: &str, src: &str) -> Result<Tree, ParseError> {
         let pos = e.span().map(|s| Pos::of_offset(src, s.start)).unwrap_or(Pos { line: 1, column: 1 });
         ParseError::new(file, pos, e.message(), None)
     })?;
-    let r = Reader { file, src };
+    let r = Reader { file, lines: LineIndex::new(src) };
     let mut draft = Draft { mission: parsed.mission.clone(), agents: parsed.agents.iter().map(|a| r.loc(a)).collect(), ..Draft::default() };
     let root = parsed.root.as_ref().map(|s| r.loc(s));
     for t in &parsed.tasks {
