@@ -23,6 +23,8 @@ const CLUSTER_POINTS: usize = 16;
 
 /// Agent weightings tried per bound (see `Problem::dual_bound`).
 const ROOT_DUAL_STEPS: usize = 200;
+/// Most root maximisers tried as first alternatives.
+const MAX_CANDIDATES: usize = 32;
 /// Price updates without progress after which the prices are taken as found.
 const STALL_STEPS: usize = 20;
 /// Steps of a branch's bound, from its parent's prices.
@@ -66,6 +68,8 @@ struct Var {
 /// The precomputed problem: variables, orders, static bounds.
 struct Problem<'a> {
     spare: std::cell::RefCell<Option<Scratch>>,
+    /// Distinct choices of the root bound's maximisers.
+    candidates: std::cell::RefCell<Vec<Vec<u32>>>,
     tree: &'a Tree,
     stats: &'a Stats,
     criteria: &'a Criteria,
@@ -100,6 +104,10 @@ struct Problem<'a> {
     plain_and: Vec<bool>,
     /// Post-order without the nodes under a `plain_and` task.
     dual_order: Vec<NodeId>,
+    /// Tasks whose every ancestor is an AND-sum with one parent and unit weights
+    /// (a change of their value reaches the root as it is), and those ancestors.
+    sum_chain: Vec<bool>,
+    ancestors: Vec<Vec<NodeId>>,
     ranges: Ranges,
     /// The rating's weights of quality and cost (see `Criteria::linear_weights`).
     alpha: f64,
@@ -251,6 +259,7 @@ impl<'a> Problem<'a> {
         let affecting = nle::affecting(tree);
         let mut p = Problem {
             spare: std::cell::RefCell::new(None),
+            candidates: std::cell::RefCell::new(Vec::new()),
             tree,
             stats,
             criteria,
@@ -272,6 +281,8 @@ impl<'a> Problem<'a> {
             pairs_into: vec![Vec::new(); n],
             plain_and: vec![false; n],
             dual_order: Vec::new(),
+            sum_chain: vec![false; n],
+            ancestors: vec![Vec::new(); n],
             edge_start: std::iter::once(0)
                 .chain((0..n).scan(0, |acc, i| {
                     *acc += tree.children(NodeId(i)).len();
@@ -286,6 +297,7 @@ impl<'a> Problem<'a> {
         };
         p.static_bounds();
         p.find_plain_and();
+        p.find_sum_chains();
         for m in 0..n {
             if tree.qaf(NodeId(m)).is_some() {
                 continue;
@@ -308,6 +320,28 @@ impl<'a> Problem<'a> {
         }
         p.lin_hi = lin;
         p
+    }
+
+    /// Sets `sum_chain` and `ancestors`.
+    fn find_sum_chains(&mut self) {
+        let tree = self.tree;
+        let r = tree.root;
+        self.sum_chain[r.0] = true;
+        for &id in self.post_order.iter().rev() {
+            let node = tree.node(id);
+            if id == r {
+                continue;
+            }
+            let [parent] = node.supertasks[..] else { continue };
+            let sums = matches!(tree.qaf(parent), Some(Qaf::SumAll | Qaf::SeqSum)) && !self.has_shared[parent.0];
+            let unit = (node.weight - 1.0).abs() <= 1e-12;
+            self.sum_chain[id.0] = self.sum_chain[parent.0] && sums && unit;
+            if self.sum_chain[id.0] {
+                let mut up = self.ancestors[parent.0].clone();
+                up.push(parent);
+                self.ancestors[id.0] = up;
+            }
+        }
     }
 
     /// Sets `plain_and` and `dual_order` (after the enables pairs are known).
@@ -523,12 +557,75 @@ impl<'a> Problem<'a> {
         b
     }
 
-    fn bound_in(&self, scratch: &mut Scratch, values_of: &[u32], decided: usize, prices: &mut Prices, steps: usize) -> f64 {
-        let values = values_of;
-        let na = self.n_agents;
+    fn bound_in(&self, scratch: &mut Scratch, values: &[u32], decided: usize, prices: &mut Prices, steps: usize) -> f64 {
+        self.optimistic(scratch, values, decided);
         let Scratch { q, c, d, lin, dual } = scratch;
+        let (na, r) = (self.n_agents, self.tree.root.0);
+        if q[r] <= 0.0 {
+            return f64::NEG_INFINITY;
+        }
+        let dmax = d[r * na..(r + 1) * na].iter().copied().fold(0.0, f64::max);
+        let certainty = self.certainty_bound();
+        // Both are upper bounds; the linear one does not pair the best quality of
+        // one choice with the least cost of another.
+        let plain = self.criteria.rate(q[r], c[r], dmax, &self.ranges, certainty);
+        let totals = (q[r], c[r], dmax);
+        let linear = self.criteria.rate_linear(lin[r], false, totals, &self.ranges, certainty);
+        let dual = self.dual_bound(values, decided, (q, c, d), prices, steps, dual);
+        let with_duration = self.criteria.rate_linear(dual, true, totals, &self.ranges, certainty);
+        plain.min(linear).min(with_duration)
+    }
+
+    /// Certainty at its best (1) when it is rated: bounds assume it.
+    fn certainty_bound(&self) -> (f64, f64, f64) {
+        if self.criteria.wants_certainty() { (1.0, 1.0, 1.0) } else { (0.0, 0.0, 0.0) }
+    }
+
+    /// The undecided choices a branch need not try: with the branch's prices, a
+    /// choice under a chain of sums (whose value change reaches the root unchanged)
+    /// that loses more than the bound's margin over `threshold` when switched away
+    /// from the prices' favourite child stays at that child (reduced-cost fixing).
+    fn fixable(&self, values: &[u32], decided: usize, prices: &Prices, threshold: f64) -> Vec<(usize, u32)> {
+        let mut scratch = self.spare.take().unwrap_or_else(|| Scratch::new(self));
+        self.optimistic(&mut scratch, values, decided);
+        let Scratch { q, c, d, dual, .. } = &mut scratch;
+        let (na, r) = (self.n_agents, self.tree.root.0);
+        let mut out = Vec::new();
+        if q[r] > 0.0 {
+            dual.prices.clone_from(prices);
+            let root = self.dual_pass(values, decided, (q, c, d), dual);
+            let dmax = d[r * na..(r + 1) * na].iter().copied().fold(0.0, f64::max);
+            let totals = (q[r], c[r], dmax);
+            let certainty = self.certainty_bound();
+            for (j, var) in self.vars.iter().enumerate().skip(decided) {
+                let t = var.task;
+                if var.child.is_some() || !self.sum_chain[t.0] || self.ancestors[t.0].iter().chain([&t]).any(|a| dual.capped[a.0]) {
+                    continue;
+                }
+                let kids = self.tree.children(t);
+                let Some(favourite) = (0..kids.len()).max_by(|&a, &b| dual.alive[kids[a].0].total_cmp(&dual.alive[kids[b].0]).then(b.cmp(&a))) else {
+                    continue;
+                };
+                let runner_up = (0..kids.len()).filter(|&k| k != favourite).map(|k| dual.alive[kids[k].0]).fold(f64::NEG_INFINITY, f64::max);
+                let switched = root - (dual.alive[kids[favourite].0] - runner_up);
+                if self.criteria.rate_linear(switched, true, totals, &self.ranges, certainty) <= threshold {
+                    out.push((j, favourite as u32));
+                }
+            }
+        }
+        self.spare.replace(Some(scratch));
+        out
+    }
+
+    /// The optimistic quality, cost, durations and linear value of every node
+    /// under a partial assignment (into `scratch`).
+    fn optimistic(&self, scratch: &mut Scratch, values: &[u32], decided: usize) {
+        let na = self.n_agents;
+        let Scratch { q, c, d, lin, .. } = scratch;
         // Nodes under a `plain_and` task keep their static values: skip them.
         let reach = if self.enabled_inside[self.tree.root.0] { self.reach_over(&self.dual_order, values, decided) } else { Vec::new() };
+        let (mut chosen, mut incs) = (Vec::new(), Vec::new());
+        let (mut dur, mut maybe_d) = (vec![0.0; na], vec![0.0; na]);
         for &id in &self.dual_order {
             let i = id.0;
             if self.min_var[i] >= decided && !self.enabled_inside[i] {
@@ -551,13 +648,13 @@ impl<'a> Problem<'a> {
                 continue;
             };
             let kids = self.tree.children(id);
-            let mut chosen = Vec::with_capacity(kids.len());
+            chosen.clear();
+            incs.clear();
+            dur.fill(0.0);
+            maybe_d.fill(f64::INFINITY);
             let mut cost = 0.0;
-            let mut dur = vec![0.0; na];
             let mut maybe_c = f64::INFINITY;
-            let mut maybe_d = vec![f64::INFINITY; na];
             let mut any_sure = false;
-            let mut incs = Vec::with_capacity(kids.len());
             for (k, &ch) in kids.iter().enumerate() {
                 let w = self.tree.node(ch).weight;
                 let inc = match qaf.choice() {
@@ -603,20 +700,6 @@ impl<'a> Problem<'a> {
             d[i * na..(i + 1) * na].copy_from_slice(&dur);
             lin[i] = self.linear_hi(id, &incs, lin, self.alpha * q[i] - self.beta * c[i]);
         }
-        let r = self.tree.root.0;
-        if q[r] <= 0.0 {
-            return f64::NEG_INFINITY;
-        }
-        let dmax = d[r * na..(r + 1) * na].iter().copied().fold(0.0, f64::max);
-        let certainty = if self.criteria.wants_certainty() { (1.0, 1.0, 1.0) } else { (0.0, 0.0, 0.0) };
-        // Both are upper bounds; the linear one does not pair the best quality of
-        // one choice with the least cost of another.
-        let plain = self.criteria.rate(q[r], c[r], dmax, &self.ranges, certainty);
-        let values = (q[r], c[r], dmax);
-        let linear = self.criteria.rate_linear(lin[r], false, values, &self.ranges, certainty);
-        let dual = self.dual_bound(values_of, decided, (q, c, d), prices, steps, dual);
-        let with_duration = self.criteria.rate_linear(dual, true, values, &self.ranges, certainty);
-        plain.min(linear).min(with_duration)
     }
 
     /// Least upper bound found of α·q − β·c − γ·makespan over the completions of a
@@ -646,13 +729,40 @@ impl<'a> Problem<'a> {
                 best = v;
                 prices.clone_from(&dual.prices);
             }
+            if step + 1 == steps {
+                break;
+            }
             // Warm starts take smaller steps.
             let size = if steps >= ROOT_DUAL_STEPS { 1.0 } else { 0.3 } / (step as f64 + 1.0);
-            if !self.dual_step(dual, d, size) {
+            let moved = self.dual_step(dual, d, size);
+            if decided == 0 {
+                self.keep_candidate(&dual.mode);
+            }
+            if !moved {
                 break;
             }
         }
         best
+    }
+
+    /// Keeps the choices of a root maximiser (often a good alternative: the search
+    /// starts with it as the one to beat).
+    fn keep_candidate(&self, mode: &[Mode]) {
+        let values: Vec<u32> = self
+            .vars
+            .iter()
+            .map(|v| {
+                let kids = self.tree.children(v.task);
+                match v.child {
+                    None => kids.iter().position(|c| mode[c.0] != Mode::Out).unwrap_or(0) as u32,
+                    Some(k) => u32::from(mode[kids[k].0] != Mode::Out),
+                }
+            })
+            .collect();
+        let mut seen = self.candidates.borrow_mut();
+        if !seen.contains(&values) && seen.len() < MAX_CANDIDATES {
+            seen.push(values);
+        }
     }
 
     /// One subgradient step on λ and μ from the last pass's maximiser; false when
@@ -1011,6 +1121,11 @@ impl Best {
     fn is_full(&self) -> bool {
         self.found.len() >= self.k
     }
+    /// A completion no better than the k-th best found would not be kept: ties
+    /// with it are pruned too (the first one found stays).
+    fn prune_at(&self) -> f64 {
+        if self.is_full() { self.threshold() + 1e-12 } else { f64::NEG_INFINITY }
+    }
     fn threshold(&self) -> f64 {
         if self.found.len() < self.k { f64::NEG_INFINITY } else { self.found[self.found.len() - 1].rating }
     }
@@ -1027,7 +1142,7 @@ impl Best {
     }
 }
 
-fn branch(p: &Problem<'_>, values: &mut Vec<u32>, i: usize, prices: &Prices, best: &mut Best) {
+fn branch(p: &Problem<'_>, values: &mut Vec<u32>, i: usize, prices: &Prices, fixed: &mut Vec<Option<u32>>, best: &mut Best) {
     if i == p.vars.len() {
         if let Some(a) = p.alternative(values) {
             best.offer(a);
@@ -1036,25 +1151,45 @@ fn branch(p: &Problem<'_>, values: &mut Vec<u32>, i: usize, prices: &Prices, bes
     }
     if !p.relevant(values, i) {
         values[i] = 0;
-        branch(p, values, i + 1, prices, best);
+        branch(p, values, i + 1, prices, fixed, best);
         return;
     }
-    let mut options: Vec<(f64, u32, Prices)> = (0..p.domain(i))
-        .map(|v| {
-            values[i] = v;
-            let mut pr = prices.clone();
-            (p.bound(values, i + 1, &mut pr, BRANCH_DUAL_STEPS), v, pr)
-        })
-        .collect();
-    options.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-    for (bound, v, pr) in options {
-        // A completion no better than the k-th best found would not be kept: ties
-        // with it are pruned too (the first one found stays).
-        if bound == f64::NEG_INFINITY || (best.is_full() && bound <= best.threshold() + 1e-12) {
-            break;
-        }
+    if let Some(v) = fixed[i] {
         values[i] = v;
-        branch(p, values, i + 1, &pr, best);
+        branch(p, values, i + 1, prices, fixed, best);
+        return;
+    }
+    let mut newly = Vec::new();
+    if best.is_full() {
+        for (j, v) in p.fixable(values, i, prices, best.prune_at()) {
+            if fixed[j].is_none() {
+                fixed[j] = Some(v);
+                newly.push(j);
+            }
+        }
+    }
+    if let Some(v) = fixed[i] {
+        values[i] = v;
+        branch(p, values, i + 1, prices, fixed, best);
+    } else {
+        let mut options: Vec<(f64, u32, Prices)> = (0..p.domain(i))
+            .map(|v| {
+                values[i] = v;
+                let mut pr = prices.clone();
+                (p.bound(values, i + 1, &mut pr, BRANCH_DUAL_STEPS), v, pr)
+            })
+            .collect();
+        options.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        for (bound, v, pr) in options {
+            if bound == f64::NEG_INFINITY || bound <= best.prune_at() {
+                break;
+            }
+            values[i] = v;
+            branch(p, values, i + 1, &pr, fixed, best);
+        }
+    }
+    for j in newly {
+        fixed[j] = None;
     }
 }
 
@@ -1065,7 +1200,13 @@ pub fn best_alternatives(tree: &Tree, stats: &Stats, criteria: &Criteria, k: usi
     let mut values = vec![0; p.vars.len()];
     let mut prices = Prices::new(&p);
     p.bound(&values, 0, &mut prices, ROOT_DUAL_STEPS);
-    branch(&p, &mut values, 0, &prices, &mut best);
+    for candidate in p.candidates.take() {
+        if let Some(a) = p.alternative(&candidate) {
+            best.offer(a);
+        }
+    }
+    let mut fixed = vec![None; p.vars.len()];
+    branch(&p, &mut values, 0, &prices, &mut fixed, &mut best);
     if best.found.is_empty() {
         return Err(DtcError::NoAlternative);
     }
