@@ -157,12 +157,10 @@ impl World {
                     Solid::Column { radius, .. } if robot.kind().is_ground() => {
                         sweep_clear(a, b, radius + c, |p| body.footprint.distance_to_point(&body.footprint_pose, to_parry(p), true) as f64)
                     }
-                    // A hanging cylinder: parry's (GJK) distance between the solids,
-                    // again convex along the motion. It is 0 on overlap, and the
-                    // obstacles are shrunk, so a touch still counts as clear.
-                    Solid::Column { .. } => sweep_clear(a, b, c.max(1e-7), |p| {
-                        query::distance(&part.pose(p), part.shape.as_ref(), &body.pose, body.solid.as_ref()).map_or(0.0, |d| d.distance as f64)
-                    }),
+                    // A hanging cylinder: the signed distance between the solids
+                    // (minus the depth on overlap), again convex along the motion.
+                    // The obstacles are shrunk, so a touch still counts as clear.
+                    Solid::Column { .. } => sweep_clear(a, b, c.max(1e-7), |p| signed_distance(&part.pose(p), part.shape.as_ref(), &body.pose, body.solid.as_ref())),
                 };
                 if !clear {
                     return false;
@@ -300,6 +298,31 @@ mod tests {
         assert!(!w.point_valid(carry, Vector3::new(15.0, 3.0, 1.6), 0.0));
         assert!(w.point_valid(carry, Vector3::new(15.0, 3.0, 1.7), 0.0));
         assert!(!w.segment_valid(carry, Vector3::new(14.2, 3.0, 0.85), Vector3::new(15.8, 3.0, 0.85), 0.0));
+    }
+
+    #[test]
+    fn a_carried_ugv_grazing_the_pipeline_by_a_millimetre_is_caught() {
+        // Regression: GJK distances called this motion clear; midway the UGV's
+        // bottom edge dips about 1 mm into the (rounded) pipeline.
+        let (_, w) = yard();
+        let carry = w.robot(RobotKind::UavCarryingUgv).unwrap();
+        let (a, b) = (Vector3::new(14.275965963246305, 3.0, 1.601249704360962), Vector3::new(14.600657812108595, 3.0, 1.6529036458333333));
+        let deepest = (0..=400).map(|k| w.clearance(carry, a + (b - a) * (k as f64 / 400.0)).unwrap().0).fold(f64::INFINITY, f64::min);
+        assert!(deepest < -5e-4, "the motion does overlap: {deepest}");
+        assert!(!w.segment_valid(carry, a, b, 0.0));
+        // Lifted by 2 mm it clears.
+        let up = Vector3::new(0.0, 0.0, 0.002);
+        assert!(w.segment_valid(carry, a + up, b + up, 0.0));
+    }
+}
+
+/// Distance between two solids, or minus their penetration depth when they
+/// overlap (parry's plain distance is 0 on any overlap, and GJK alone misjudged
+/// millimetre touches of a hanging cylinder on a lying one as clear).
+fn signed_distance(pa: &Pose, a: &dyn parry3d::shape::Shape, pb: &Pose, b: &dyn parry3d::shape::Shape) -> f64 {
+    match query::contact(pa, a, pb, b, f32::MAX) {
+        Ok(Some(c)) => c.dist as f64,
+        _ => 0.0,
     }
 }
 

@@ -99,6 +99,11 @@ pub struct Solution {
     pub planning_ms: f64,
 }
 
+/// Extra clearance the 3D paths are shortened with (see `visibility3d`): half a
+/// millimetre, well above the single-precision collision queries' disagreement
+/// near a touch, well below anything a length or a vehicle would notice.
+const REFINE_MARGIN_M: f64 = 5e-4;
+
 /// Runs the chosen planner for `robot` from `from` to `to` (a UGV's points are
 /// taken down to the floor).
 pub fn solve(world: &World, kind: RobotKind, from: Vector3<f64>, to: Vector3<f64>, options: &PlanOptions) -> Result<Solution, PlanError> {
@@ -123,7 +128,8 @@ pub fn solve(world: &World, kind: RobotKind, from: Vector3<f64>, to: Vector3<f64
             let exact = if robot.kind().is_ground() {
                 Some(disc_problem(world, robot, &problem, options.clearance_m).solve())
             } else {
-                visibility3d::visibility_3d(&problem, &validity, &grown_boxes(world, robot, options.clearance_m))
+                let margined = WorldValidity { clearance_m: options.clearance_m + REFINE_MARGIN_M, ..validity };
+                visibility3d::visibility_3d(&problem, &validity, &margined, &grown_boxes(world, robot, options.clearance_m))
             };
             match exact {
                 Some(PlannerStatus::Exact(w)) if !world.path_valid(robot, &w, options.clearance_m) => {

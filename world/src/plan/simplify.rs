@@ -88,6 +88,51 @@ fn pattern_sweep(path: &mut [Vector3<f64>], validity: &dyn Validity, step_m: f64
     gained
 }
 
+/// Most waypoints corner cutting may grow a path to.
+const MAX_CUT_WAYPOINTS: usize = 160;
+/// Corner-cutting sweeps per shortening round.
+const CUT_ROUNDS: usize = 24;
+
+/// One sweep of corner cutting: each bend `p` between `a` and `b` is replaced by
+/// the two points a fraction `t` of the way toward its neighbours, with the
+/// largest of t = 1/2, 1/4, … 1/32 whose three motions are valid (the pieces
+/// left of the old segments are checked too: near contact a checker need not
+/// accept every piece of a motion it accepted). Repeated, this wraps the path around
+/// a rounded obstacle, where moving single bends gets stuck: on a straight run no
+/// single bend can move without lengthening it. Returns how much shorter the
+/// path got.
+fn cut_sweep(path: &mut Vec<Vector3<f64>>, validity: &dyn Validity, min_gain_m: f64) -> f64 {
+    let mut gained = 0.0;
+    let mut i = 1;
+    while i + 1 < path.len() && path.len() < MAX_CUT_WAYPOINTS {
+        let (a, p, b) = (path[i - 1], path[i], path[i + 1]);
+        let mut t = 0.5;
+        let mut cut = None;
+        while t > 1.0 / 40.0 {
+            let (q1, q2) = (p + (a - p) * t, p + (b - p) * t);
+            let gain = (q1 - p).norm() + (q2 - p).norm() - (q2 - q1).norm();
+            if gain < min_gain_m {
+                break;
+            }
+            if validity.motion_valid(q1, q2) && validity.motion_valid(a, q1) && validity.motion_valid(q2, b) {
+                cut = Some((q1, q2, gain));
+                break;
+            }
+            t *= 0.5;
+        }
+        match cut {
+            Some((q1, q2, gain)) => {
+                path[i] = q1;
+                path.insert(i + 1, q2);
+                gained += gain;
+                i += 2;
+            }
+            None => i += 1,
+        }
+    }
+    gained
+}
+
 /// Shortens a valid path: shortcuts, then `rounds` of subdivision and midpoint pulls
 /// (from the second round on also pattern moves), then shortcuts again. The result
 /// is valid and never longer than the input.
@@ -124,6 +169,8 @@ pub(crate) fn shorten_until(path: &[Vector3<f64>], validity: &dyn Validity, roun
                 step /= 2.0;
             }
         }
+        // Wrap what is left around the obstacles, then let the pulls settle it.
+        wrap(&mut work, validity, len, &late);
         work = shortcut(&work, validity);
         if path_length(&work) < path_length(&best) {
             best = work.clone();
@@ -132,5 +179,28 @@ pub(crate) fn shorten_until(path: &[Vector3<f64>], validity: &dyn Validity, roun
             break;
         }
     }
+    // The last shortcuts leave free corners where they joined wrapped pieces:
+    // wrap those too.
+    let len = path_length(&best);
+    let mut work = best.clone();
+    wrap(&mut work, validity, len, &late);
+    if path_length(&work) < path_length(&best) {
+        best = work;
+    }
     best
+}
+
+/// Corner-cutting sweeps, each followed by midpoint pulls, until they gain
+/// little (relative to `len`) or time is up.
+fn wrap(work: &mut Vec<Vector3<f64>>, validity: &dyn Validity, len: f64, late: &dyn Fn() -> bool) {
+    for _ in 0..CUT_ROUNDS {
+        if late() || cut_sweep(work, validity, 1e-6 * len) < 1e-6 * len {
+            break;
+        }
+        for _ in 0..8 {
+            if pull_sweep(work, validity) < 1e-7 * len || late() {
+                break;
+            }
+        }
+    }
 }

@@ -157,9 +157,13 @@ fn graph_path(problem: &Problem, boxes: &[Aabb3], validity: &dyn Validity) -> Op
     None
 }
 
-/// Plans among `boxes` (supersets of the obstacles), refined against `validity`.
+/// Plans among `boxes` (supersets of the obstacles), refined against `validity`,
+/// or against `margined` (the same with a little extra clearance) when the graph's
+/// path allows: shortening then works where the distance queries are well clear
+/// of their rounding (near a touch they do not agree to within that), so it can
+/// still move the path along an obstacle instead of stalling at the first touch.
 /// `None` when the graph has no path (the caller may then try a sampling planner).
-pub(crate) fn visibility_3d(problem: &Problem, validity: &dyn Validity, boxes: &[Aabb3]) -> Option<PlannerStatus> {
+pub(crate) fn visibility_3d(problem: &Problem, validity: &dyn Validity, margined: &dyn Validity, boxes: &[Aabb3]) -> Option<PlannerStatus> {
     if !validity.point_valid(problem.start) {
         return Some(PlannerStatus::InvalidStart);
     }
@@ -174,5 +178,6 @@ pub(crate) fn visibility_3d(problem: &Problem, validity: &dyn Validity, boxes: &
     if !path.windows(2).all(|w| validity.motion_valid(w[0], w[1])) {
         return None;
     }
-    Some(PlannerStatus::Exact(shorten(&path, validity, 3)))
+    let refine = if path.windows(2).all(|w| margined.motion_valid(w[0], w[1])) { margined } else { validity };
+    Some(PlannerStatus::Exact(shorten(&path, refine, 3)))
 }
