@@ -66,7 +66,8 @@ fn rect_distance(p: Vector3<f64>, min: Vector3<f64>, max: Vector3<f64>) -> f64 {
 /// Re-checks a path every centimetre with exact f64 point distances: `None` if it
 /// is clear and in bounds, else what is wrong.
 pub fn dense_recheck(f: &Field, kind: RobotKind, waypoints: &[Vector3<f64>], clearance_m: f64) -> Option<String> {
-    // parry3d works in f32: its contacts are good to about half a millimetre.
+    // The planners keep a sub-millimetre margin to the collision model; the
+    // recheck allows for it.
     const SLACK_M: f64 = 1e-3;
     let r = if kind == RobotKind::Ugv { UGV_RADIUS } else { UAV_RADIUS };
     for w in waypoints.windows(2) {

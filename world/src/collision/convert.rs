@@ -1,13 +1,19 @@
 //! The one boundary between the crate's nalgebra `Vector3<f64>` and parry's
-//! glam types (`f32`). Nothing outside `collision` sees a parry type.
+//! glam types. Nothing outside `collision` sees a parry type. parry is built in
+//! double precision (the `parry3d-f64` package under the name `parry3d`): in
+//! single precision its distances between a hanging cylinder and a lying one
+//! came out millimetres apart from one query to the next, so swept checks
+//! accepted millimetre overlaps and path shortening stalled on them.
 
 use nalgebra::Vector3;
 use parry3d::bounding_volume::Aabb;
 use parry3d::math::{Pose, Rotation, Vector};
+/// parry's scalar: `f64` (see the module note).
+pub(crate) use parry3d::math::Real;
 
 /// A point or vector in parry's precision.
 pub(crate) fn to_parry(v: Vector3<f64>) -> Vector {
-    Vector::new(v.x as f32, v.y as f32, v.z as f32)
+    Vector::new(v.x as Real, v.y as Real, v.z as Real)
 }
 
 /// A pure translation to `p`.

@@ -19,7 +19,7 @@
 use nalgebra::Vector3;
 use parry3d::shape::{Ball, Cylinder, SharedShape};
 
-use super::convert::{pose_along, pose_at};
+use super::convert::{pose_along, pose_at, Real};
 use crate::scenario::{Bounds, Scenario, Vehicle, VehicleKind};
 
 /// The carried UGV's deck sits this many UAV radii below the UAV's centre.
@@ -78,8 +78,8 @@ pub(crate) struct Part {
 impl Part {
     fn new(offset: Vector3<f64>, solid: Solid) -> Part {
         let shape = match solid {
-            Solid::Ball { radius } => SharedShape::new(Ball::new(radius as f32)),
-            Solid::Column { radius, half_height } => SharedShape::new(Cylinder::new(half_height as f32, radius as f32)),
+            Solid::Ball { radius } => SharedShape::new(Ball::new(radius as Real)),
+            Solid::Column { radius, half_height } => SharedShape::new(Cylinder::new(half_height as Real, radius as Real)),
         };
         Part { offset, solid, shape }
     }

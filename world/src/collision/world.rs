@@ -10,13 +10,13 @@ use parry3d::query;
 use parry3d::math::Pose;
 use parry3d::shape::{Cuboid, Cylinder, SharedShape};
 
-use super::convert::{aabb, pose_along, pose_at, to_parry};
+use super::convert::{aabb, pose_along, pose_at, to_parry, Real};
 use super::robot::{Part, Robot, RobotError, RobotKind, Solid};
 use crate::scenario::{Bounds, Obstacle, Scenario, Shape};
 
 /// Obstacles are modelled this much smaller than their solids, so a body that
 /// exactly touches a face (a path hugging a corner, a UGV parked against the
-/// pipeline) is not a collision and `f32` rounding never flips a contact.
+/// pipeline) is not a collision and rounding never flips a contact.
 pub const CONTACT_TOLERANCE_M: f64 = 1e-4;
 
 struct Body {
@@ -85,7 +85,7 @@ impl World {
                     }
                     Shape::Cylinder { from, to, radius } => {
                         let half_len = ((to - from).norm() / 2.0 - t).max(t / 2.0);
-                        let cyl = Cylinder::new(half_len as f32, (radius - t).max(t / 2.0) as f32);
+                        let cyl = Cylinder::new(half_len as Real, (radius - t).max(t / 2.0) as Real);
                         (SharedShape::new(cyl), pose_along((from + to) / 2.0, to - from))
                     }
                 };
@@ -209,7 +209,7 @@ fn part_too_close(robot: &Robot, part: &Part, p: Vector3<f64>, body: &Body, clea
         Solid::Column { .. } => {}
     }
     let pose = part.pose(p);
-    match query::contact(&pose, part.shape.as_ref(), &body.pose, body.solid.as_ref(), clearance_m as f32) {
+    match query::contact(&pose, part.shape.as_ref(), &body.pose, body.solid.as_ref(), clearance_m as Real) {
         Ok(Some(c)) => (c.dist as f64) < clearance_m,
         Ok(None) => false,
         Err(_) => true,
@@ -320,7 +320,7 @@ mod tests {
 /// overlap (parry's plain distance is 0 on any overlap, and GJK alone misjudged
 /// millimetre touches of a hanging cylinder on a lying one as clear).
 fn signed_distance(pa: &Pose, a: &dyn parry3d::shape::Shape, pb: &Pose, b: &dyn parry3d::shape::Shape) -> f64 {
-    match query::contact(pa, a, pb, b, f32::MAX) {
+    match query::contact(pa, a, pb, b, Real::MAX) {
         Ok(Some(c)) => c.dist as f64,
         _ => 0.0,
     }
@@ -386,14 +386,14 @@ fn extruded(shape: &Shape, bounds: &Bounds) -> (SharedShape, Pose) {
             let dxy = nalgebra::Vector2::new(d.x, d.y);
             if dxy.norm() < 1e-9 {
                 let c = Vector3::new(from.x, from.y, zc);
-                (SharedShape::new(Cylinder::new(half_z as f32, (radius - t) as f32)), pose_along(c, Vector3::z()))
+                (SharedShape::new(Cylinder::new(half_z as Real, (radius - t) as Real)), pose_along(c, Vector3::z()))
             } else {
                 // The footprint of a cylinder with a horizontal component: the box around
                 // its axis's shadow, as wide as the cylinder (exact for horizontal axes).
                 let along = dxy.norm() / 2.0 + radius * (d.z.abs() / d.norm());
                 let half = Vector3::new(along - t, radius - t, half_z);
                 let mid = (from + to) / 2.0;
-                let yaw = dxy.y.atan2(dxy.x) as f32;
+                let yaw = dxy.y.atan2(dxy.x) as Real;
                 let rotation = parry3d::math::Rotation::from_rotation_z(yaw);
                 (SharedShape::new(Cuboid::new(to_parry(half))), Pose::from_parts(to_parry(Vector3::new(mid.x, mid.y, zc)), rotation))
             }

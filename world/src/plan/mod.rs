@@ -34,9 +34,9 @@ use visibility3d::Aabb3;
 /// default: exact on the floor, near-exact in 3D.
 pub const PLANNERS: &[&str] = &["visibility", "rrt_star", "informed_rrt_star"];
 
-/// The exact planners plan this much farther from obstacles than asked, so
-/// their paths pass the collision model's own check: parry3d computes in
-/// `f32`, and its contacts come out to about half a millimetre.
+/// The exact floor planner plans this much farther from obstacles than asked,
+/// so its paths (exact for a disc among polygons) pass the collision model's
+/// own check whatever the rounding.
 pub const PLAN_MARGIN_M: f64 = 2e-3;
 
 /// How to plan.
@@ -129,7 +129,7 @@ pub fn solve(world: &World, kind: RobotKind, from: Vector3<f64>, to: Vector3<f64
                 Some(disc_problem(world, robot, &problem, options.clearance_m).solve())
             } else {
                 let margined = WorldValidity { clearance_m: options.clearance_m + REFINE_MARGIN_M, ..validity };
-                visibility3d::visibility_3d(&problem, &validity, &margined, &grown_boxes(world, robot, options.clearance_m))
+                visibility3d::visibility_3d(&problem, &validity, &margined, &grown_boxes(world, robot, options.clearance_m), termination.deadline())
             };
             match exact {
                 Some(PlannerStatus::Exact(w)) if !world.path_valid(robot, &w, options.clearance_m) => {

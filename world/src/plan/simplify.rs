@@ -89,9 +89,9 @@ fn pattern_sweep(path: &mut [Vector3<f64>], validity: &dyn Validity, step_m: f64
 }
 
 /// Most waypoints corner cutting may grow a path to.
-const MAX_CUT_WAYPOINTS: usize = 160;
+const MAX_CUT_WAYPOINTS: usize = 32;
 /// Corner-cutting sweeps per shortening round.
-const CUT_ROUNDS: usize = 24;
+const CUT_ROUNDS: usize = 12;
 
 /// One sweep of corner cutting: each bend `p` between `a` and `b` is replaced by
 /// the two points a fraction `t` of the way toward its neighbours, with the

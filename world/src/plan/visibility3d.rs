@@ -8,14 +8,17 @@
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
+use std::time::Instant;
 
 use nalgebra::Vector3;
 
 use super::problem::{Problem, Validity};
-use super::simplify::shorten;
+use super::simplify::shorten_until;
 use super::status::PlannerStatus;
 
 const EPS: f64 = 1e-9;
+/// Shortening rounds (see `simplify::shorten`).
+const SHORTEN_ROUNDS: usize = 3;
 /// Graph nodes sit this far outside the grown boxes, so the graph's edges keep
 /// clear by more than the shape casts' few-tenths-of-a-millimetre error.
 const NODE_MARGIN_M: f64 = 5e-3;
@@ -163,7 +166,8 @@ fn graph_path(problem: &Problem, boxes: &[Aabb3], validity: &dyn Validity) -> Op
 /// of their rounding (near a touch they do not agree to within that), so it can
 /// still move the path along an obstacle instead of stalling at the first touch.
 /// `None` when the graph has no path (the caller may then try a sampling planner).
-pub(crate) fn visibility_3d(problem: &Problem, validity: &dyn Validity, margined: &dyn Validity, boxes: &[Aabb3]) -> Option<PlannerStatus> {
+/// The shortening stops at `deadline` (the graph's path is valid from the start).
+pub(crate) fn visibility_3d(problem: &Problem, validity: &dyn Validity, margined: &dyn Validity, boxes: &[Aabb3], deadline: Option<Instant>) -> Option<PlannerStatus> {
     if !validity.point_valid(problem.start) {
         return Some(PlannerStatus::InvalidStart);
     }
@@ -179,5 +183,5 @@ pub(crate) fn visibility_3d(problem: &Problem, validity: &dyn Validity, margined
         return None;
     }
     let refine = if path.windows(2).all(|w| margined.motion_valid(w[0], w[1])) { margined } else { validity };
-    Some(PlannerStatus::Exact(shorten(&path, refine, 3)))
+    Some(PlannerStatus::Exact(shorten_until(&path, refine, SHORTEN_ROUNDS, deadline)))
 }
