@@ -169,8 +169,10 @@ pub(crate) fn shorten_until(path: &[Vector3<f64>], validity: &dyn Validity, roun
                 step /= 2.0;
             }
         }
-        // Wrap what is left around the obstacles, then let the pulls settle it.
-        wrap(&mut work, validity, len, &late);
+        if round == 0 {
+            // Wrap early: the pattern moves of the later rounds then have less to do.
+            wrap(&mut work, validity, len, &late);
+        }
         work = shortcut(&work, validity);
         if path_length(&work) < path_length(&best) {
             best = work.clone();
