@@ -21,7 +21,7 @@ use crate::qaf::{Choice, Qaf};
 /// Support points kept when distributions are combined for certainty ratings.
 const CLUSTER_POINTS: usize = 16;
 
-/// Agent weightings tried per bound (see `Problem::dual_bound`).
+/// Price updates of the root's bound (see `Problem::dual_bound`).
 const ROOT_DUAL_STEPS: usize = 200;
 /// Most root maximisers tried as first alternatives.
 const MAX_CANDIDATES: usize = 32;
@@ -322,6 +322,11 @@ impl<'a> Problem<'a> {
         p
     }
 
+    /// Whether a node's quality counts once in its parent's (weight 1).
+    fn unit_weight(&self, id: NodeId) -> bool {
+        (self.tree.node(id).weight - 1.0).abs() <= 1e-12
+    }
+
     /// Sets `sum_chain` and `ancestors`.
     fn find_sum_chains(&mut self) {
         let tree = self.tree;
@@ -334,8 +339,7 @@ impl<'a> Problem<'a> {
             }
             let [parent] = node.supertasks[..] else { continue };
             let sums = matches!(tree.qaf(parent), Some(Qaf::SumAll | Qaf::SeqSum)) && !self.has_shared[parent.0];
-            let unit = (node.weight - 1.0).abs() <= 1e-12;
-            self.sum_chain[id.0] = self.sum_chain[parent.0] && sums && unit;
+            self.sum_chain[id.0] = self.sum_chain[parent.0] && sums && self.unit_weight(id);
             if self.sum_chain[id.0] {
                 let mut up = self.ancestors[parent.0].clone();
                 up.push(parent);
@@ -344,7 +348,7 @@ impl<'a> Problem<'a> {
         }
     }
 
-    /// Sets `plain_and` and `dual_order` (after the enables pairs are known).
+    /// Sets `plain_and` and `dual_order` (after `enabled_inside`).
     fn find_plain_and(&mut self) {
         let tree = self.tree;
         let mut plain = vec![false; tree.nodes.len()];
@@ -363,7 +367,7 @@ impl<'a> Problem<'a> {
                     None => true,
                     Some(q) => {
                         matches!(q, Qaf::SumAll | Qaf::SeqSum)
-                            && tree.children(id).iter().all(|c| plain[c.0] && (tree.node(*c).weight - 1.0).abs() <= 1e-12)
+                            && tree.children(id).iter().all(|c| plain[c.0] && self.unit_weight(*c))
                     }
                 };
         }
@@ -383,7 +387,7 @@ impl<'a> Problem<'a> {
         self.plain_and = plain;
     }
 
-    /// Highest linear value (α·q − β·c, maybe − γ·duration) of node `id` given its
+    /// Highest linear value α·q − β·c of node `id` given its
     /// children's (`lin`) and which of them are in (`includes`: sure, out, or
     /// undecided), never above `own`, the value at the node's own optimistic
     /// quality, cost and durations. Sums and single choices add or pick their
@@ -391,7 +395,7 @@ impl<'a> Problem<'a> {
     fn linear_hi(&self, id: NodeId, includes: &[Option<bool>], lin: &[f64], own: f64) -> f64 {
         let Some(qaf) = self.tree.qaf(id) else { return own };
         let kids = self.tree.children(id);
-        if self.has_shared[id.0] || kids.iter().any(|k| (self.tree.node(*k).weight - 1.0).abs() > 1e-12) {
+        if self.has_shared[id.0] || !kids.iter().all(|k| self.unit_weight(*k)) {
             return own;
         }
         let of = |k: usize| lin[kids[k].0];
@@ -560,20 +564,25 @@ impl<'a> Problem<'a> {
     fn bound_in(&self, scratch: &mut Scratch, values: &[u32], decided: usize, prices: &mut Prices, steps: usize) -> f64 {
         self.optimistic(scratch, values, decided);
         let Scratch { q, c, d, lin, dual } = scratch;
-        let (na, r) = (self.n_agents, self.tree.root.0);
+        let r = self.tree.root.0;
         if q[r] <= 0.0 {
             return f64::NEG_INFINITY;
         }
-        let dmax = d[r * na..(r + 1) * na].iter().copied().fold(0.0, f64::max);
+        let totals = self.root_totals(q, c, d);
         let certainty = self.certainty_bound();
         // Both are upper bounds; the linear one does not pair the best quality of
         // one choice with the least cost of another.
-        let plain = self.criteria.rate(q[r], c[r], dmax, &self.ranges, certainty);
-        let totals = (q[r], c[r], dmax);
+        let plain = self.criteria.rate(totals.0, totals.1, totals.2, &self.ranges, certainty);
         let linear = self.criteria.rate_linear(lin[r], false, totals, &self.ranges, certainty);
         let dual = self.dual_bound(values, decided, (q, c, d), prices, steps, dual);
         let with_duration = self.criteria.rate_linear(dual, true, totals, &self.ranges, certainty);
         plain.min(linear).min(with_duration)
+    }
+
+    /// The root's optimistic quality, cost and makespan.
+    fn root_totals(&self, q: &[f64], c: &[f64], d: &[f64]) -> (f64, f64, f64) {
+        let (na, r) = (self.n_agents, self.tree.root.0);
+        (q[r], c[r], d[r * na..(r + 1) * na].iter().copied().fold(0.0, f64::max))
     }
 
     /// Certainty at its best (1) when it is rated: bounds assume it.
@@ -589,13 +598,12 @@ impl<'a> Problem<'a> {
         let mut scratch = self.spare.take().unwrap_or_else(|| Scratch::new(self));
         self.optimistic(&mut scratch, values, decided);
         let Scratch { q, c, d, dual, .. } = &mut scratch;
-        let (na, r) = (self.n_agents, self.tree.root.0);
+        let r = self.tree.root.0;
         let mut out = Vec::new();
         if q[r] > 0.0 {
             dual.prices.clone_from(prices);
             let root = self.dual_pass(values, decided, (q, c, d), dual);
-            let dmax = d[r * na..(r + 1) * na].iter().copied().fold(0.0, f64::max);
-            let totals = (q[r], c[r], dmax);
+            let totals = self.root_totals(q, c, d);
             let certainty = self.certainty_bound();
             for (j, var) in self.vars.iter().enumerate().skip(decided) {
                 let t = var.task;
@@ -637,10 +645,7 @@ impl<'a> Problem<'a> {
             }
             let Some(qaf) = self.tree.qaf(id) else {
                 // A method some of whose enablers are surely left out achieves nothing.
-                let disabled = self.affecting[i].iter().any(|&k| {
-                    let e = &self.tree.nles[k];
-                    matches!(e.kind, crate::model::NleKind::Enables) && e.from_node().is_some_and(|s| reach[s.0] == Some(false))
-                });
+                let disabled = self.pairs_into[i].iter().any(|&j| reach[self.enable_pairs[j].0 .0] == Some(false));
                 q[i] = if disabled { 0.0 } else { self.q_hi[i] };
                 c[i] = self.c_lo[i];
                 d[i * na..(i + 1) * na].copy_from_slice(&self.d_lo[i * na..(i + 1) * na]);
@@ -732,8 +737,8 @@ impl<'a> Problem<'a> {
             if step + 1 == steps {
                 break;
             }
-            // Warm starts take smaller steps.
-            let size = if steps >= ROOT_DUAL_STEPS { 1.0 } else { 0.3 } / (step as f64 + 1.0);
+            // Branches start from their parent's prices: smaller steps.
+            let size = if decided == 0 { 1.0 } else { 0.3 } / (step as f64 + 1.0);
             let moved = self.dual_step(dual, d, size);
             if decided == 0 {
                 self.keep_candidate(&dual.mode);
@@ -857,7 +862,7 @@ impl<'a> Problem<'a> {
                 alive[i] = own_alive - price;
                 continue;
             };
-            if self.has_shared[i] || kids.iter().any(|k| (self.tree.node(*k).weight - 1.0).abs() > 1e-12) {
+            if self.has_shared[i] || !kids.iter().all(|k| self.unit_weight(*k)) {
                 continue;
             }
             let e0 = self.edge_start[i];

@@ -317,8 +317,8 @@ mod tests {
 }
 
 /// Distance between two solids, or minus their penetration depth when they
-/// overlap (parry's plain distance is 0 on any overlap, and GJK alone misjudged
-/// millimetre touches of a hanging cylinder on a lying one as clear).
+/// overlap (parry's plain distance is 0 on any overlap: flat where the search
+/// for the closest approach needs a slope). 0 when parry cannot compare them.
 fn signed_distance(pa: &Pose, a: &dyn parry3d::shape::Shape, pb: &Pose, b: &dyn parry3d::shape::Shape) -> f64 {
     match query::contact(pa, a, pb, b, Real::MAX) {
         Ok(Some(c)) => c.dist as f64,

@@ -100,8 +100,9 @@ pub struct Solution {
 }
 
 /// Extra clearance the 3D paths are shortened with (see `visibility3d`): half a
-/// millimetre, well above the single-precision collision queries' disagreement
-/// near a touch, well below anything a length or a vehicle would notice.
+/// millimetre, so shortening never works at an exact touch, where a motion and
+/// its pieces can be judged differently; well below anything a length or a
+/// vehicle would notice.
 const REFINE_MARGIN_M: f64 = 5e-4;
 
 /// Runs the chosen planner for `robot` from `from` to `to` (a UGV's points are

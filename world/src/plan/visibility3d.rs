@@ -162,9 +162,9 @@ fn graph_path(problem: &Problem, boxes: &[Aabb3], validity: &dyn Validity) -> Op
 
 /// Plans among `boxes` (supersets of the obstacles), refined against `validity`,
 /// or against `margined` (the same with a little extra clearance) when the graph's
-/// path allows: shortening then works where the distance queries are well clear
-/// of their rounding (near a touch they do not agree to within that), so it can
-/// still move the path along an obstacle instead of stalling at the first touch.
+/// path allows: shortening then never works at an exact touch, where a motion and
+/// its pieces can be judged differently, so it can still move the path along an
+/// obstacle instead of stalling at the first touch.
 /// `None` when the graph has no path (the caller may then try a sampling planner).
 /// The shortening stops at `deadline` (the graph's path is valid from the start).
 pub(crate) fn visibility_3d(problem: &Problem, validity: &dyn Validity, margined: &dyn Validity, boxes: &[Aabb3], deadline: Option<Instant>) -> Option<PlannerStatus> {
