@@ -1,5 +1,6 @@
 //! Collision model: the yard's obstacles and the robots' bodies, with parry3d.
 
+mod column;
 mod convert;
 mod robot;
 mod world;

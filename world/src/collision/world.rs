@@ -10,6 +10,7 @@ use parry3d::query;
 use parry3d::math::Pose;
 use parry3d::shape::{Cuboid, Cylinder, SharedShape};
 
+use super::column::ClosedForm;
 use super::convert::{aabb, pose_along, pose_at, to_parry, Real};
 use super::robot::{Part, Robot, RobotError, RobotKind, Solid};
 use crate::scenario::{Bounds, Obstacle, Scenario, Shape};
@@ -24,6 +25,8 @@ struct Body {
     shape: Shape,
     solid: SharedShape,
     pose: Pose,
+    /// The same solid for the closed-form distances to a hanging column.
+    closed: ClosedForm,
     /// The solid extruded through the whole height of the bounds: what a ground
     /// robot's column meets is its distance to this, a point query.
     footprint: SharedShape,
@@ -78,19 +81,21 @@ impl World {
             .iter()
             .map(|o| {
                 let (lo, hi) = o.shape.aabb();
-                let (solid, pose) = match o.shape {
+                let (solid, pose, closed) = match o.shape {
                     Shape::Box { min, max } => {
-                        let half = ((max - min) / 2.0).map(|h| (h - t).max(t / 2.0));
-                        (SharedShape::new(Cuboid::new(to_parry(half))), pose_at((min + max) / 2.0))
+                        let (centre, half) = ((min + max) / 2.0, ((max - min) / 2.0).map(|h| (h - t).max(t / 2.0)));
+                        (SharedShape::new(Cuboid::new(to_parry(half))), pose_at(centre), ClosedForm::Box { centre, half })
                     }
                     Shape::Cylinder { from, to, radius } => {
-                        let half_len = ((to - from).norm() / 2.0 - t).max(t / 2.0);
-                        let cyl = Cylinder::new(half_len as Real, (radius - t).max(t / 2.0) as Real);
-                        (SharedShape::new(cyl), pose_along((from + to) / 2.0, to - from))
+                        let (mid, dir) = ((from + to) / 2.0, (to - from).normalize());
+                        let (half_len, radius) = (((to - from).norm() / 2.0 - t).max(t / 2.0), (radius - t).max(t / 2.0));
+                        let cyl = Cylinder::new(half_len as Real, radius as Real);
+                        let closed = ClosedForm::cylinder(mid - dir * half_len, mid + dir * half_len, radius);
+                        (SharedShape::new(cyl), pose_along(mid, to - from), closed)
                     }
                 };
                 let (footprint, footprint_pose) = extruded(&o.shape, &bounds);
-                Body { name: o.name.clone(), shape: o.shape, solid, pose, footprint, footprint_pose, lo, hi }
+                Body { name: o.name.clone(), shape: o.shape, solid, pose, closed, footprint, footprint_pose, lo, hi }
             })
             .collect();
         let leaves: Vec<Aabb> = bodies.iter().map(|b| aabb(b.lo, b.hi)).collect();
@@ -160,7 +165,7 @@ impl World {
                     // A hanging cylinder: the signed distance between the solids
                     // (minus the depth on overlap), again convex along the motion.
                     // The obstacles are shrunk, so a touch still counts as clear.
-                    Solid::Column { .. } => sweep_clear(a, b, c.max(1e-7), |p| signed_distance(&part.pose(p), part.shape.as_ref(), &body.pose, body.solid.as_ref())),
+                    Solid::Column { radius, half_height } => sweep_clear(a, b, c.max(1e-7), |p| column_distance(part, radius, half_height, p, body)),
                 };
                 if !clear {
                     return false;
@@ -186,11 +191,13 @@ impl World {
         let mut best: Option<(f64, &str)> = None;
         for body in &self.bodies {
             for part in robot.parts() {
-                let pose = part.pose(p);
-                let d = match query::contact(&pose, part.shape.as_ref(), &body.pose, body.solid.as_ref(), 1e6) {
-                    Ok(Some(c)) => c.dist as f64 - CONTACT_TOLERANCE_M,
-                    _ => continue,
-                };
+                let d = match part.solid {
+                    Solid::Column { radius, half_height } if !robot.kind().is_ground() => column_distance(part, radius, half_height, p, body),
+                    _ => match query::contact(&part.pose(p), part.shape.as_ref(), &body.pose, body.solid.as_ref(), 1e6) {
+                        Ok(Some(c)) => c.dist as f64,
+                        _ => continue,
+                    },
+                } - CONTACT_TOLERANCE_M;
                 if best.is_none_or(|(b, _)| d < b) {
                     best = Some((d, body.name.as_str()));
                 }
@@ -206,20 +213,22 @@ fn part_too_close(robot: &Robot, part: &Part, p: Vector3<f64>, body: &Body, clea
         Solid::Column { radius, .. } if robot.kind().is_ground() => {
             return (body.footprint.distance_to_point(&body.footprint_pose, to_parry(p), true) as f64) < radius + clearance_m;
         }
-        Solid::Column { .. } => {}
+        Solid::Column { radius, half_height } => column_distance(part, radius, half_height, p, body) < clearance_m,
     }
-    let pose = part.pose(p);
-    match query::contact(&pose, part.shape.as_ref(), &body.pose, body.solid.as_ref(), clearance_m as Real) {
-        Ok(Some(c)) => (c.dist as f64) < clearance_m,
-        Ok(None) => false,
-        Err(_) => true,
-    }
+}
+
+/// Signed distance between a hanging column part, with the robot at `p`, and
+/// `body`: in closed form where there is one, else from GJK.
+fn column_distance(part: &Part, radius: f64, half_height: f64, p: Vector3<f64>, body: &Body) -> f64 {
+    body.closed
+        .column_signed_distance(p + part.offset, radius, half_height)
+        .unwrap_or_else(|| signed_distance(&part.pose(p), part.shape.as_ref(), &body.pose, body.solid.as_ref()))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::Scenario;
+    use crate::scenario::{Scenario, Vehicle};
     use crate::Robot;
 
     fn yard() -> (Scenario, World) {
@@ -301,6 +310,47 @@ mod tests {
     }
 
     #[test]
+    fn closed_form_column_distances_agree_with_gjk() {
+        let bounds = Bounds { min: Vector3::zeros(), max: Vector3::new(10.0, 10.0, 5.0) };
+        let obstacles = [
+            Obstacle { name: "crate".into(), shape: Shape::Box { min: Vector3::new(2.0, 2.0, 0.0), max: Vector3::new(4.0, 3.0, 1.5) } },
+            Obstacle { name: "tank".into(), shape: Shape::Cylinder { from: Vector3::new(7.0, 7.0, 0.0), to: Vector3::new(7.0, 7.0, 2.0), radius: 0.8 } },
+            Obstacle { name: "pipe".into(), shape: Shape::Cylinder { from: Vector3::new(1.0, 6.0, 0.6), to: Vector3::new(5.0, 9.0, 0.6), radius: 0.3 } },
+        ];
+        let w = World::from_obstacles(bounds, &obstacles);
+        let (uav, ugv) = (Vehicle { radius: 0.5, ..Scenario::builtin().vehicles[0].clone() }, Scenario::builtin().vehicles[1].clone());
+        let carry = Robot::carrying(&uav, &ugv, &bounds);
+        let part = &carry.parts()[1];
+        let Solid::Column { radius, half_height } = part.solid else { panic!("the second part hangs") };
+        // A fixed pseudo-random walk of placements around each obstacle.
+        let mut state = 0x9e3779b97f4a7c15u64;
+        let mut unit = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut closed, mut overlapping) = (0, 0);
+        for body in &w.bodies {
+            let centre = (body.lo + body.hi) / 2.0;
+            let spread = body.hi - body.lo + Vector3::repeat(2.0);
+            for _ in 0..400 {
+                let p = centre + Vector3::from_fn(|i, _| (unit() - 0.5) * spread[i]) - part.offset;
+                let Some(d) = body.closed.column_signed_distance(p + part.offset, radius, half_height) else { continue };
+                closed += 1;
+                let gjk = signed_distance(&part.pose(p), part.shape.as_ref(), &body.pose, body.solid.as_ref());
+                if d >= 0.0 {
+                    assert!((d - gjk).abs() < 1e-5, "{}: closed form {d}, GJK {gjk} at {p:?}", body.name);
+                } else {
+                    overlapping += 1;
+                    assert!(gjk < 0.0 && (d - gjk).abs() < 1e-3, "{}: closed form {d}, EPA {gjk} at {p:?}", body.name);
+                }
+            }
+        }
+        assert!(closed > 900 && overlapping > 100, "{closed} placements in closed form, {overlapping} overlapping");
+    }
+
+    #[test]
     fn a_carried_ugv_grazing_the_pipeline_by_a_millimetre_is_caught() {
         // Regression: GJK distances called this motion clear; midway the UGV's
         // bottom edge dips about 1 mm into the (rounded) pipeline.
@@ -318,11 +368,12 @@ mod tests {
 
 /// Distance between two solids, or minus their penetration depth when they
 /// overlap (parry's plain distance is 0 on any overlap: flat where the search
-/// for the closest approach needs a slope). 0 when parry cannot compare them.
+/// for the closest approach needs a slope). Minus infinity, a collision, when
+/// parry cannot compare them.
 fn signed_distance(pa: &Pose, a: &dyn parry3d::shape::Shape, pb: &Pose, b: &dyn parry3d::shape::Shape) -> f64 {
     match query::contact(pa, a, pb, b, Real::MAX) {
         Ok(Some(c)) => c.dist as f64,
-        _ => 0.0,
+        _ => f64::NEG_INFINITY,
     }
 }
 
