@@ -3,7 +3,7 @@
 
 use nalgebra::Vector3;
 
-use super::flight::{climb, first_position, wait_landed};
+use super::flight::{arm_and_take_off, climb, first_position, wait_landed};
 use super::{Ctx, DeckSource, PrimitiveError, limits};
 use crate::vehicle::{LandedState, Telemetry, VehicleError};
 
@@ -126,12 +126,7 @@ pub(super) async fn take_off_from_deck(ctx: &Ctx, altitude_m: f64) -> Result<(),
     let action = ctx.vehicle.action();
     ctx.report(0.0, "switching to the offboard mode");
     action.set_offboard_mode().await?;
-    if !ctx.vehicle.snapshot().armed {
-        ctx.report(0.0, "re-arming on the deck");
-        action.arm().await?;
-    }
-    ctx.report(0.0, "taking off from the deck");
-    action.takeoff(altitude_m).await?;
+    arm_and_take_off(ctx, altitude_m).await?;
     climb(ctx, from_z, altitude_m).await
 }
 

@@ -4,7 +4,7 @@ use nalgebra::Vector3;
 
 use super::follow::PathTracker;
 use super::{Ctx, PrimitiveError, limits, next_telemetry};
-use crate::vehicle::{LandedState, Telemetry, VehicleClass};
+use crate::vehicle::{LandedState, Telemetry, VehicleClass, VehicleError};
 
 /// How far ahead of the vehicle the path target sits.
 const CARROT_AHEAD_M: f64 = 1.5;
@@ -40,12 +40,42 @@ pub(super) async fn take_off(ctx: &Ctx, altitude_m: f64) -> Result<(), Primitive
     let action = ctx.vehicle.action();
     ctx.report(0.0, "switching to the offboard mode");
     action.set_offboard_mode().await?;
-    ctx.report(0.0, "arming");
-    action.arm().await?;
-    ctx.report(0.0, "taking off");
-    action.takeoff(altitude_m).await?;
+    arm_and_take_off(ctx, altitude_m).await?;
     climb(ctx, position(&t)?.z, altitude_m).await
 }
+
+/// Take-offs tried before giving up on an autopilot that keeps disarming.
+const TAKE_OFF_ATTEMPTS: u32 = 3;
+
+/// Arms (unless armed) and sends the take-off. An autopilot disarms a vehicle
+/// left landed and armed (ArduPilot after DISARM_DELAY), and a lossy link can
+/// hold the take-off back that long: then the take-off is refused, and we arm
+/// and try again.
+pub(super) async fn arm_and_take_off(ctx: &Ctx, altitude_m: f64) -> Result<(), PrimitiveError> {
+    let action = ctx.vehicle.action();
+    let mut attempt = 1;
+    loop {
+        if !ctx.vehicle.snapshot().armed {
+            ctx.report(0.0, "arming");
+            action.arm().await?;
+        }
+        ctx.report(0.0, "taking off");
+        let refused = match action.takeoff(altitude_m).await {
+            Err(e @ VehicleError::Refused { .. }) => e,
+            other => return Ok(other?),
+        };
+        // The heartbeat that shows the disarm may trail the refusal.
+        let disarmed = ctx.vehicle.wait_for("disarmed in the heartbeat", DISARM_SEEN_WITHIN, |t| !t.armed).await.is_ok();
+        if !disarmed || attempt == TAKE_OFF_ATTEMPTS {
+            return Err(refused.into());
+        }
+        tracing::warn!(attempt, %refused, "the autopilot disarmed before the take-off got through; arming again");
+        attempt += 1;
+    }
+}
+
+/// How long a refused take-off waits to see whether the vehicle disarmed.
+const DISARM_SEEN_WITHIN: std::time::Duration = std::time::Duration::from_secs(2);
 
 /// Waits until the vehicle is within tolerance of `altitude_m`, reporting progress.
 pub(super) async fn climb(ctx: &Ctx, from_z_m: f64, altitude_m: f64) -> Result<(), PrimitiveError> {
