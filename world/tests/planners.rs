@@ -113,31 +113,43 @@ fn unknown_planner_is_refused() {
     assert!(e.to_string().contains("unknown planner `prm`"), "{e}");
 }
 
+/// Every planner between two random free points of `f` for each robot of
+/// `kinds`: the paths are clear by the dense recheck, never longer with more
+/// iterations, and the same when asked again.
+fn check_random_paths(f: &Field, kinds: &[RobotKind], seed: u64) -> Result<(), TestCaseError> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
+    for &kind in kinds {
+        let (Some(a), Some(b)) = (random_free_point(f, kind, &mut rng), random_free_point(f, kind, &mut rng)) else { continue };
+        for planner in PLANNERS {
+            let mut previous = f64::INFINITY;
+            for iterations in [150u64, 600, 1500] {
+                let s = solve(&f.world, kind, a, b, &options(planner, iterations)).unwrap();
+                let PlannerStatus::Exact(w) = &s.status else {
+                    prop_assert!(!matches!(s.status, PlannerStatus::InvalidStart | PlannerStatus::InvalidGoal));
+                    continue;
+                };
+                prop_assert_eq!(dense_recheck(f, kind, w, 0.0), None, "{} {:?} seed {}", planner, kind, seed);
+                let len = path_length(w);
+                prop_assert!(len <= previous + 1e-9, "{} {:?}: {} after {}", planner, kind, len, previous);
+                previous = len;
+                let again = solve(&f.world, kind, a, b, &options(planner, iterations)).unwrap();
+                prop_assert_eq!(&again.status, &s.status);
+            }
+        }
+    }
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
 
     #[test]
     fn paths_in_random_fields_are_clear_in_bounds_monotone_and_repeatable(seed in 0u64..10_000) {
-        let f = random_field(seed);
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
-        for kind in [RobotKind::Ugv, RobotKind::Uav] {
-            let (Some(a), Some(b)) = (random_free_point(&f, kind, &mut rng), random_free_point(&f, kind, &mut rng)) else { continue };
-            for planner in PLANNERS {
-                let mut previous = f64::INFINITY;
-                for iterations in [150u64, 600, 1500] {
-                    let s = solve(&f.world, kind, a, b, &options(planner, iterations)).unwrap();
-                    let PlannerStatus::Exact(w) = &s.status else {
-                        prop_assert!(!matches!(s.status, PlannerStatus::InvalidStart | PlannerStatus::InvalidGoal));
-                        continue;
-                    };
-                    prop_assert_eq!(dense_recheck(&f, kind, w, 0.0), None, "{} {:?} seed {}", planner, kind, seed);
-                    let len = path_length(w);
-                    prop_assert!(len <= previous + 1e-9, "{} {:?}: {} after {}", planner, kind, len, previous);
-                    previous = len;
-                    let again = solve(&f.world, kind, a, b, &options(planner, iterations)).unwrap();
-                    prop_assert_eq!(&again.status, &s.status);
-                }
-            }
-        }
+        check_random_paths(&random_field(seed), &[RobotKind::Ugv, RobotKind::Uav], seed)?;
+    }
+
+    #[test]
+    fn carried_paths_among_random_pipes_and_tanks_are_clear_monotone_and_repeatable(seed in 0u64..10_000) {
+        check_random_paths(&random_pipe_field(seed), &[RobotKind::UavCarryingUgv], seed)?;
     }
 }
