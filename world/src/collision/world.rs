@@ -209,10 +209,8 @@ impl World {
 
 fn part_too_close(robot: &Robot, part: &Part, p: Vector3<f64>, body: &Body, clearance_m: f64) -> bool {
     match part.solid {
-        Solid::Ball { radius } => return (body.solid.distance_to_point(&body.pose, to_parry(p + part.offset), true) as f64) < radius + clearance_m,
-        Solid::Column { radius, .. } if robot.kind().is_ground() => {
-            return (body.footprint.distance_to_point(&body.footprint_pose, to_parry(p), true) as f64) < radius + clearance_m;
-        }
+        Solid::Ball { radius } => (body.solid.distance_to_point(&body.pose, to_parry(p + part.offset), true) as f64) < radius + clearance_m,
+        Solid::Column { radius, .. } if robot.kind().is_ground() => (body.footprint.distance_to_point(&body.footprint_pose, to_parry(p), true) as f64) < radius + clearance_m,
         Solid::Column { radius, half_height } => column_distance(part, radius, half_height, p, body) < clearance_m,
     }
 }
