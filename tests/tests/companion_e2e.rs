@@ -117,7 +117,8 @@ async fn ugv_drives_a_planned_path() {
         let path = plan(RobotKind::Ugv, Vector3::new(start.x, start.y, 0.0), goal);
         run(&c.executor, Primitive::DrivePath { path }).await;
         let here = pos(&c.vehicle);
-        assert!(horizontal(here, goal) < 0.5, "ended at {here:?}");
+        // It parks on the path's end (the next motion was planned from there).
+        assert!(horizontal(here, goal) < 0.1, "ended at {here:?}");
         c.vehicle.action().hold().await.unwrap();
         drop(c);
         assert_no_crash(&sitl.stop_and_summarise());

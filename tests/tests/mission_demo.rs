@@ -8,6 +8,10 @@ use std::process::Command;
 
 use mission_tests::{assert_same_schedule, binary, python, workspace_root};
 
+/// How far the measured energy may stray from the planned cost: the flights
+/// cut corners and wobble a little (about 2% in the three plans at `--speedup 10`).
+const ENERGY_TOLERANCE: f64 = 0.07;
+
 /// Runs the demo with `sets` on its own ports and checks what it wrote, the
 /// trajectory plot naming `phases` (comma-separated).
 fn demo_chooses_and_carries_out(sets: &[&str], expected: &str, phases: &str, base_port: u16, coord_port: u16) {
@@ -37,7 +41,7 @@ fn demo_chooses_and_carries_out(sets: &[&str], expected: &str, phases: &str, bas
     assert_eq!(summary["collisions"], 0, "{summary}");
     let planned = summary["planned_cost"].as_f64().unwrap();
     let measured: f64 = summary["measured_energy"].as_object().unwrap().values().map(|v| v.as_f64().unwrap()).sum();
-    assert!((measured - planned).abs() <= 0.15 * planned, "planned {planned}, measured {measured}");
+    assert!((measured - planned).abs() <= ENERGY_TOLERANCE * planned, "planned {planned}, measured {measured}");
     assert!(summary["mission_time_s"].as_f64().unwrap() > 0.0);
     for vehicle in ["uav", "ugv"] {
         let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join(format!("{vehicle}.json"))).unwrap()).unwrap();

@@ -9,8 +9,8 @@ use world::collision::RobotKind;
 use world::lift::{carry_point_over, first_obstacle_on_line};
 use world::{PlanError, Scenario, Vehicle, VehicleKind, World};
 
-/// Height above a landing surface at which the UAV hovers before it descends.
-pub const HOVER_ABOVE_M: f64 = 1.0;
+use crate::primitives::LINE_UP_ABOVE_DECK_M;
+
 /// Height of the UAV's first climb from the ground before it moves sideways.
 pub const TAKE_OFF_HEIGHT_M: f64 = 1.0;
 
@@ -107,7 +107,7 @@ impl MissionGeometry {
 
     /// Where the UAV hovers before landing on the deck of a UGV at `ugv`.
     pub fn above_deck(&self, ugv: Vector3<f64>) -> Vector3<f64> {
-        self.on_deck(ugv) + Vector3::new(0.0, 0.0, HOVER_ABOVE_M)
+        self.on_deck(ugv) + Vector3::new(0.0, 0.0, LINE_UP_ABOVE_DECK_M)
     }
 
     /// The UAV's centre standing on the floor at `p`.

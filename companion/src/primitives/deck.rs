@@ -7,8 +7,10 @@ use super::flight::{arm_and_take_off, climb, first_position, wait_landed};
 use super::{Ctx, DeckSource, PrimitiveError, limits};
 use crate::vehicle::{LandedState, Telemetry, VehicleError};
 
-/// Height above the deck at which the UAV lines up before descending.
-const LINE_UP_ABOVE_M: f64 = 1.5;
+/// Height of the UAV's reported position above the deck's when it lines up
+/// before descending (the mission plans its hover there, so the flight is what
+/// was priced).
+pub const LINE_UP_ABOVE_DECK_M: f64 = 1.0;
 /// Horizontal error allowed before descending onto the deck.
 const LINE_UP_TOLERANCE_M: f64 = 0.2;
 /// How close over its set-down point the carried UGV must hang before it is lowered.
@@ -52,7 +54,7 @@ pub(super) async fn land_on_deck(ctx: &Ctx, mut deck: DeckSource, ugv_radius_m: 
         let Some(top) = *deck.borrow_and_update() else {
             return Err(PrimitiveError::Precondition("the deck's position is unknown".into()));
         };
-        let above = top + Vector3::new(0.0, 0.0, LINE_UP_ABOVE_M);
+        let above = top + Vector3::new(0.0, 0.0, LINE_UP_ABOVE_DECK_M);
         setpoints.position(above).await?;
         let err = above - here;
         ctx.report(60.0 * (1.0 - err.norm() / start_dist), "lining up above the deck");
@@ -79,7 +81,7 @@ pub(super) async fn land_on_deck(ctx: &Ctx, mut deck: DeckSource, ugv_radius_m: 
         }
     }
     // Phase 2: land; the autopilot reports ON_GROUND when it touches the deck.
-    let from_z = ctx.vehicle.snapshot().position_m().map(|p| p.z).unwrap_or(LINE_UP_ABOVE_M);
+    let from_z = ctx.vehicle.snapshot().position_m().map(|p| p.z).unwrap_or(LINE_UP_ABOVE_DECK_M);
     ctx.vehicle.action().land().await?;
     let t = wait_landed(ctx, from_z, "descending onto the deck").await?;
     let here = t.position_m().unwrap_or_default();

@@ -107,11 +107,47 @@ pub(super) async fn drive(ctx: &Ctx, path: Vec<Vector3<f64>>) -> Result<(), Prim
     let action = ctx.vehicle.action();
     action.set_offboard_mode().await?;
     action.arm().await?;
+    let end = path.last().map(|p| Vector3::new(p.x, p.y, 0.0));
     follow(ctx, path, true, "driving").await?;
+    if let Some(end) = end {
+        park(ctx, end).await?;
+    }
     // Arrived: hold wherever it stands from now on, so a UGV that the UAV lifts
     // and sets down elsewhere stays there instead of driving back to this point.
     ctx.vehicle.setpoints().hold_here().await?;
     Ok(())
+}
+
+/// A ground vehicle parks this close to its path's end when it can: the next
+/// motion (a lift, a flight to the valve) was planned from there.
+const PARKED_M: f64 = 0.05;
+/// Parking ends, where the vehicle stands, after this long (vehicle time)
+/// without getting a centimetre closer: an autopilot with a large waypoint
+/// radius stops short of the point by design.
+const PARK_PATIENCE_S: f64 = 2.0;
+
+/// Sends the path's end as the target until the vehicle is within [`PARKED_M`]
+/// of it or stops getting closer.
+async fn park(ctx: &Ctx, end: Vector3<f64>) -> Result<(), PrimitiveError> {
+    ctx.vehicle.setpoints().position(end).await?;
+    let mut rx = ctx.vehicle.telemetry();
+    let mut best = f64::INFINITY;
+    let mut best_at = now_s(&rx.borrow());
+    loop {
+        let t = rx.borrow_and_update().clone();
+        let off = (position(&t)? - end).xy().norm();
+        if off <= PARKED_M {
+            return Ok(());
+        }
+        if off < best - 0.01 {
+            best = off;
+            best_at = now_s(&t);
+        } else if now_s(&t) - best_at > PARK_PATIENCE_S {
+            tracing::debug!(off_m = off, "parked short of the path's end");
+            return Ok(());
+        }
+        next_telemetry(&mut rx).await?;
+    }
 }
 
 /// Follows `path` with position targets a little ahead of the vehicle.

@@ -22,6 +22,7 @@ use tracing::Instrument;
 
 use crate::vehicle::{LandedState, LinkState, Telemetry, Vehicle, VehicleError};
 
+pub use deck::LINE_UP_ABOVE_DECK_M;
 pub use follow::PathTracker;
 
 /// A deck position source: the top of the UGV's deck in ENU, as last known
