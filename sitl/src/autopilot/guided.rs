@@ -21,6 +21,9 @@ pub enum GuidedTarget {
     /// Hold where the vehicle is (latched when it started holding).
     Hold { pos_m: Vector3<f64>, yaw_rad: Option<f64> },
     Position { pos_m: Vector3<f64>, yaw_rad: Option<f64> },
+    /// A position with a velocity that feeds forward (a point moving along a
+    /// path); after GUID_TIMEOUT since `set_us` only the position is kept.
+    Track { pos_m: Vector3<f64>, vel_m_s: Vector3<f64>, yaw_rad: Option<f64>, set_us: u64 },
     /// A velocity, timing out after GUID_TIMEOUT since `set_us`.
     Velocity { vel_m_s: Vector3<f64>, yaw_rad: Option<f64>, yaw_rate_rad_s: Option<f64>, set_us: u64 },
 }
@@ -119,15 +122,16 @@ pub fn interpret(kind: VehicleKind, sp: &Setpoint, r: &Reference, now_us: u64) -
         }
         p
     };
-    match (use_pos, use_vel) {
-        (true, _) => Ok(GuidedTarget::Position { pos_m: keep_z(pos_enu), yaw_rad: yaw }),
-        (false, true) => {
-            let mut v = vel_enu;
-            if kind == VehicleKind::Ugv {
-                v.z = 0.0;
-            }
-            Ok(GuidedTarget::Velocity { vel_m_s: v, yaw_rad: yaw, yaw_rate_rad_s: yaw_rate, set_us: now_us })
+    let planar = |mut v: Vector3<f64>| {
+        if kind == VehicleKind::Ugv {
+            v.z = 0.0;
         }
+        v
+    };
+    match (use_pos, use_vel) {
+        (true, false) => Ok(GuidedTarget::Position { pos_m: keep_z(pos_enu), yaw_rad: yaw }),
+        (true, true) => Ok(GuidedTarget::Track { pos_m: keep_z(pos_enu), vel_m_s: planar(vel_enu), yaw_rad: yaw, set_us: now_us }),
+        (false, true) => Ok(GuidedTarget::Velocity { vel_m_s: planar(vel_enu), yaw_rad: yaw, yaw_rate_rad_s: yaw_rate, set_us: now_us }),
         (false, false) if yaw.is_some() || yaw_rate.is_some() => {
             // Yaw alone: hold here and turn (a rate turns until the timeout).
             match yaw_rate {
@@ -157,6 +161,12 @@ mod tests {
     fn position_only_3576_in_local_ned_becomes_enu() {
         let t = interpret(VehicleKind::Multicopter, &sp(1, 3576, [10.0, 5.0, -3.0], [0.0; 3]), &reference(), 0).unwrap();
         assert_eq!(t, GuidedTarget::Position { pos_m: Vector3::new(5.0, 10.0, 3.0), yaw_rad: None });
+    }
+
+    #[test]
+    fn position_and_velocity_3520_is_a_track() {
+        let t = interpret(VehicleKind::Multicopter, &sp(1, 3520, [10.0, 5.0, -3.0], [1.0, 2.0, -0.5]), &reference(), 9).unwrap();
+        assert_eq!(t, GuidedTarget::Track { pos_m: Vector3::new(5.0, 10.0, 3.0), vel_m_s: Vector3::new(2.0, 1.0, 0.5), yaw_rad: None, set_us: 9 });
     }
 
     #[test]

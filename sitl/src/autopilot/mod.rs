@@ -236,10 +236,11 @@ impl Autopilot {
         if v.carried_by.is_some() {
             self.guided = GuidedTarget::Hold { pos_m: self.kin.pos_m, yaw_rad: None };
         }
-        if let GuidedTarget::Velocity { set_us, .. } = self.guided {
-            if now_us.saturating_sub(set_us) as f64 > self.tuning.guided_timeout_s * 1e6 {
-                self.guided = GuidedTarget::Hold { pos_m: self.kin.pos_m, yaw_rad: None };
-            }
+        let timed_out = |set_us: u64| now_us.saturating_sub(set_us) as f64 > self.tuning.guided_timeout_s * 1e6;
+        match self.guided {
+            GuidedTarget::Velocity { set_us, .. } if timed_out(set_us) => self.guided = GuidedTarget::Hold { pos_m: self.kin.pos_m, yaw_rad: None },
+            GuidedTarget::Track { pos_m, yaw_rad, set_us, .. } if timed_out(set_us) => self.guided = GuidedTarget::Position { pos_m, yaw_rad },
+            _ => {}
         }
         let demand = self.demand();
         world.set_demand(self.index, demand);
@@ -300,6 +301,7 @@ impl Autopilot {
             GuidedTarget::Hold { pos_m, yaw_rad } | GuidedTarget::Position { pos_m, yaw_rad } => {
                 Motion::Position { pos_m, yaw: yaw_of(yaw_rad) }
             }
+            GuidedTarget::Track { pos_m, vel_m_s, yaw_rad, .. } => Motion::Track { pos_m, vel_m_s, yaw: yaw_of(yaw_rad) },
             GuidedTarget::Velocity { vel_m_s, yaw_rad, yaw_rate_rad_s, .. } => {
                 let yaw = match (yaw_rad, yaw_rate_rad_s) {
                     (Some(a), _) => YawDemand::Angle(a),
@@ -490,6 +492,7 @@ impl Autopilot {
         use mavlink::dialects::ardupilotmega::{MavFrame, POSITION_TARGET_LOCAL_NED_DATA, PositionTargetTypemask};
         let (pos, vel, mask) = match self.guided {
             GuidedTarget::Hold { pos_m, .. } | GuidedTarget::Position { pos_m, .. } => (pos_m, Vector3::zeros(), 3576u16),
+            GuidedTarget::Track { pos_m, vel_m_s, .. } => (pos_m, vel_m_s, 3520u16),
             GuidedTarget::Velocity { vel_m_s, .. } => (Vector3::zeros(), vel_m_s, 3527u16),
         };
         let (p, v) = (world::frame::enu_to_ned(pos), world::frame::enu_to_ned(vel));

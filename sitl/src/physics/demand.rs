@@ -20,6 +20,8 @@ pub enum Motion {
     Idle,
     /// Go to and hold a position.
     Position { pos_m: Vector3<f64>, yaw: YawDemand },
+    /// Follow a moving point: go to `pos_m` with `vel_m_s` fed forward.
+    Track { pos_m: Vector3<f64>, vel_m_s: Vector3<f64>, yaw: YawDemand },
     /// Move at a velocity (the UGV ignores z).
     Velocity { vel_m_s: Vector3<f64>, yaw: YawDemand },
     /// Hold x, y and sink at `speed_m_s` until something is touched (copter).

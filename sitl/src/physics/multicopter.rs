@@ -141,6 +141,7 @@ impl Multicopter {
     fn velocity_demand(&mut self, motion: &Motion, demand: &Demand) -> Vector3<f64> {
         let mut v = match *motion {
             Motion::Position { pos_m, .. } => (pos_m - self.pos_m) * POS_P,
+            Motion::Track { pos_m, vel_m_s, .. } => (pos_m - self.pos_m) * POS_P + vel_m_s,
             Motion::Velocity { vel_m_s, .. } => vel_m_s,
             Motion::Descend { x_m, y_m, speed_m_s } => {
                 Vector3::new((x_m - self.pos_m.x) * POS_P, (y_m - self.pos_m.y) * POS_P, -speed_m_s)
@@ -159,7 +160,7 @@ impl Multicopter {
 
     fn apply_yaw(&mut self, motion: &Motion, dt_s: f64) {
         let yaw = match *motion {
-            Motion::Position { yaw, .. } | Motion::Velocity { yaw, .. } => yaw,
+            Motion::Position { yaw, .. } | Motion::Track { yaw, .. } | Motion::Velocity { yaw, .. } => yaw,
             _ => YawDemand::Hold,
         };
         match yaw {

@@ -50,6 +50,11 @@ impl Ugv {
                 let e = pos_m - self.pos_m;
                 (Vector3::new(self.x_pid.update(e.x, self.vel_m_s.x, dt_s), self.y_pid.update(e.y, self.vel_m_s.y, dt_s), 0.0), yaw)
             }
+            Motion::Track { pos_m, vel_m_s, yaw } => {
+                let e = pos_m - self.pos_m;
+                let (vx, vy) = (self.x_pid.update(e.x, self.vel_m_s.x, dt_s), self.y_pid.update(e.y, self.vel_m_s.y, dt_s));
+                (Vector3::new(vx + vel_m_s.x, vy + vel_m_s.y, 0.0), yaw)
+            }
             Motion::Velocity { vel_m_s, yaw } => (Vector3::new(vel_m_s.x, vel_m_s.y, 0.0), yaw),
             Motion::Idle | Motion::Descend { .. } => {
                 self.x_pid.reset();
