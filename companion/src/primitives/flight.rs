@@ -182,7 +182,7 @@ pub(super) async fn follow(ctx: &Ctx, path: Vec<Vector3<f64>>, planar: bool, pha
         if near_end && to_end_m <= arrived_m {
             return Ok(());
         }
-        let mut carrot = tracker.carrot(CARROT_AHEAD_M);
+        let mut carrot = tracker.aim(here, CARROT_AHEAD_M);
         if planar {
             carrot.z = 0.0;
         }

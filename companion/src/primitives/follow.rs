@@ -4,9 +4,10 @@
 use nalgebra::Vector3;
 
 /// How far the straight line from the vehicle's place on the path to the carrot
-/// may stray from the path: planned paths keep a larger clearance than this, so
-/// cutting a corner (or a chain of short arc segments) by this much is safe.
-const CUT_TOLERANCE_M: f64 = 0.1;
+/// may stray from the path. The vehicle, chasing the carrot, cuts bends by
+/// several times this (at 0.1 m the UGV's rider passed the pipeline's end with
+/// 8 cm to spare on a path planned 30 cm clear; at 0.03 m, 26 cm).
+const CUT_TOLERANCE_M: f64 = 0.03;
 /// How far ahead of the progress point the closest-point search looks.
 const SEARCH_AHEAD_M: f64 = 3.0;
 
@@ -112,6 +113,28 @@ impl PathTracker {
         best
     }
 
+    /// The carrot shifted by the vehicle's cross-track error, so the target
+    /// also pulls a vehicle that drifted off the path back onto it: chasing the
+    /// carrot alone, it would stay inside a bend (and the rider on a UGV came
+    /// within 8 cm of the pipeline's end on a path planned 30 cm clear).
+    /// Only the error across the path counts, so the pull along it is the carrot's.
+    pub fn aim(&self, position_m: Vector3<f64>, ahead_m: f64) -> Vector3<f64> {
+        let on_path = self.point_at(self.progress_m);
+        let error = flat(on_path - position_m, self.planar);
+        let along = self.direction_at(self.progress_m);
+        self.carrot(ahead_m) + (error - along * error.dot(&along))
+    }
+
+    /// The unit direction of the path at arc length `s_m` (zero on a one-point path).
+    fn direction_at(&self, s_m: f64) -> Vector3<f64> {
+        let s = s_m.clamp(0.0, self.length_m());
+        let i = (1..self.points.len()).find(|&i| s < self.at_m[i] || i + 1 == self.points.len());
+        match i {
+            Some(i) => flat(self.points[i] - self.points[i - 1], self.planar).try_normalize(1e-12).unwrap_or_default(),
+            None => Vector3::zeros(),
+        }
+    }
+
     /// Distance of `v` from the segment `a`–`b`.
     fn off_chord(&self, a: Vector3<f64>, b: Vector3<f64>, v: Vector3<f64>) -> f64 {
         let ab = flat(b - a, self.planar);
@@ -161,7 +184,9 @@ mod tests {
         p.update(v(9.0, 0.2, 2.0));
         assert!((p.carrot(2.0) - v(10.0, 0.0, 2.0)).norm() < 1e-9, "does not cut the corner");
         p.update(v(9.95, 0.0, 2.0));
-        assert!((p.carrot(2.0) - v(10.0, 1.95, 2.0)).norm() < 1e-9);
+        assert!((p.carrot(2.0) - v(10.0, 0.0, 2.0)).norm() < 1e-9, "still 5 cm from it");
+        p.update(v(9.99, 0.0, 2.0));
+        assert!((p.carrot(2.0) - v(10.0, 1.99, 2.0)).norm() < 1e-9);
         p.update(v(10.2, 3.0, 2.0));
         assert!((p.progress_m() - 13.0).abs() < 1e-9);
         assert!((p.carrot(100.0) - v(10.0, 10.0, 2.0)).norm() < 1e-9, "carrot stops at the end");
@@ -169,6 +194,19 @@ mod tests {
         p.update(v(5.0, 0.0, 2.0));
         assert!((p.progress_m() - 13.0).abs() < 1e-9);
         assert!((p.percent() - 65.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_aim_pulls_a_vehicle_that_drifted_off_the_path_back_onto_it() {
+        let mut p = PathTracker::new(vec![v(0.0, 0.0, 0.0), v(10.0, 0.0, 0.0)], true).unwrap();
+        p.update(v(4.0, -0.2, 0.0));
+        // 0.2 m to the right of the path: the carrot at x = 6 moves 0.2 m to the left.
+        assert!((p.aim(v(4.0, -0.2, 0.0), 2.0) - v(6.0, 0.2, 0.0)).norm() < 1e-9);
+        // On the path the aim is the carrot; behind it nothing is added along the path.
+        assert!((p.aim(v(4.0, 0.0, 0.0), 2.0) - p.carrot(2.0)).norm() < 1e-9);
+        let mut q = PathTracker::new(vec![v(0.0, 0.0, 0.0), v(10.0, 0.0, 0.0)], true).unwrap();
+        q.update(v(-1.0, 0.0, 0.0));
+        assert!((q.aim(v(-1.0, 0.0, 0.0), 2.0) - q.carrot(2.0)).norm() < 1e-9);
     }
 
     #[test]
