@@ -7,6 +7,8 @@ use std::path::Path;
 use std::process::Command;
 
 use mission_tests::{assert_same_schedule, binary, python, workspace_root};
+use nalgebra::Vector3;
+use world::{RobotKind, Scenario, World};
 
 /// How far the measured energy may stray from the planned cost: the flights
 /// cut corners and wobble a little (about 2% in the three plans at `--speedup 10`).
@@ -47,11 +49,47 @@ fn demo_chooses_and_carries_out(sets: &[&str], expected: &str, phases: &str, bas
         let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join(format!("{vehicle}.json"))).unwrap()).unwrap();
         assert_same_schedule(&report, &plan["final"][vehicle]);
     }
+    check_flown_clearance(&out);
     check_svgs(&out, phases);
     for tlog in ["uav.tlog", "ugv.tlog"] {
         assert!(out.join(tlog).metadata().unwrap().len() > 1000, "{tlog} is (nearly) empty");
     }
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// How close the flown bodies may come to an obstacle: the paths are planned
+/// 0.2 m clearer than the bodies, and the path follower may use some of that
+/// (about 0.25 m is kept; a follower cutting bends by 10 cm kept 0.09 m).
+const FLOWN_CLEARANCE_M: f64 = 0.15;
+
+/// Every sample of both flown tracks keeps its body [`FLOWN_CLEARANCE_M`]
+/// from every obstacle, by the planners' collision model: the UAV alone or
+/// with the UGV hanging below, the UGV alone or with the UAV on its deck.
+fn check_flown_clearance(out: &Path) {
+    let scenario = Scenario::builtin();
+    let world = World::new(&scenario);
+    let (uav_radius, deck_m) = (scenario.vehicles[0].radius, scenario.vehicles[1].deck_height_m);
+    let track = |vehicle: &str| -> Vec<(f64, Vector3<f64>)> {
+        let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join(format!("{vehicle}.json"))).unwrap()).unwrap();
+        let samples = report["track"]["samples"].as_array().expect("a flown track").iter();
+        samples.map(|s| (s[0].as_f64().unwrap(), Vector3::from_iterator((0..3).map(|i| s[1][i].as_f64().unwrap())))).collect()
+    };
+    let (uav, ugv) = (track("uav"), track("ugv"));
+    assert!(uav.len() > 50 && ugv.len() > 50, "tracks of {} and {} samples", uav.len(), ugv.len());
+    let nearest = |of: &[(f64, Vector3<f64>)], t: f64| of.iter().min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs())).map(|s| s.1);
+    let check = |kind: RobotKind, p: Vector3<f64>, t: f64| {
+        let (d, name) = world.clearance(world.robot(kind).unwrap(), p).unwrap();
+        assert!(d >= FLOWN_CLEARANCE_M, "at {t} s the {} at {p:?} came {d:.3} m from {name}", kind.name());
+    };
+    for &(t, p) in &uav {
+        let carrying = nearest(&ugv, t).is_some_and(|u| u.z > 0.05);
+        // The reported position is the point the UAV stands on, one radius below its centre.
+        check(if carrying { RobotKind::UavCarryingUgv } else { RobotKind::Uav }, p + Vector3::new(0.0, 0.0, uav_radius), t);
+    }
+    for &(t, p) in ugv.iter().filter(|(_, p)| p.z <= 0.05) {
+        let ridden = nearest(&uav, t).is_some_and(|u| (u.xy() - p.xy()).norm() < 0.3 && (u.z - deck_m).abs() < 0.1);
+        check(if ridden { RobotKind::UgvWithRider } else { RobotKind::Ugv }, p, t);
+    }
 }
 
 /// Each plot parses as SVG (lxml) and carries the labels a reader looks for.
