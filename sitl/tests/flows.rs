@@ -97,14 +97,22 @@ impl Harness {
 
     /// A GUIDED position target in local ENU, sent as LOCAL_NED.
     fn goto(&mut self, vehicle: usize, enu: Vector3<f64>) {
-        let ned = frame::enu_to_ned(enu);
+        self.target(vehicle, 3576, enu, Vector3::zeros());
+    }
+
+    /// A GUIDED target of `type_mask` with a position and a velocity in local ENU, sent as LOCAL_NED.
+    fn target(&mut self, vehicle: usize, type_mask: u16, pos_enu: Vector3<f64>, vel_enu: Vector3<f64>) {
+        let (p, v) = (frame::enu_to_ned(pos_enu), frame::enu_to_ned(vel_enu));
         self.send(
             vehicle,
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
-                x: ned.x as f32,
-                y: ned.y as f32,
-                z: ned.z as f32,
-                type_mask: PositionTargetTypemask::from_bits_truncate(3576),
+                x: p.x as f32,
+                y: p.y as f32,
+                z: p.z as f32,
+                vx: v.x as f32,
+                vy: v.y as f32,
+                vz: v.z as f32,
+                type_mask: PositionTargetTypemask::from_bits_truncate(type_mask),
                 target_system: vehicle as u8 + 1,
                 target_component: 1,
                 coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
@@ -183,17 +191,7 @@ fn velocity_setpoint_times_out_after_three_seconds() {
     let mut h = Harness::new();
     h.takeoff(3.0);
     h.run_s(6.0);
-    h.send(
-        UAV,
-        MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
-            vx: 1.0,
-            type_mask: PositionTargetTypemask::from_bits_truncate(3527),
-            target_system: 1,
-            target_component: 1,
-            coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
-            ..Default::default()
-        }),
-    );
+    h.target(UAV, 3527, Vector3::zeros(), Vector3::new(0.0, 1.0, 0.0));
     h.run_s(2.5);
     assert!(h.sim.world.kinematics(UAV).vel_m_s.y > 0.7, "flying north");
     h.run_s(4.0);
@@ -207,27 +205,11 @@ fn a_position_with_a_velocity_is_tracked_at_that_velocity_and_the_feed_forward_l
     h.run_s(6.0);
     let start = h.pos(UAV);
     // A point moving north at 1.8 m/s from the vehicle's place, sent at 10 Hz.
-    let ned = |p: Vector3<f64>, v: Vector3<f64>| {
-        let (p, v) = (frame::enu_to_ned(p), frame::enu_to_ned(v));
-        MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
-            x: p.x as f32,
-            y: p.y as f32,
-            z: p.z as f32,
-            vx: v.x as f32,
-            vy: v.y as f32,
-            vz: v.z as f32,
-            type_mask: PositionTargetTypemask::from_bits_truncate(3520),
-            target_system: 1,
-            target_component: 1,
-            coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
-            ..Default::default()
-        })
-    };
     let vel = Vector3::new(0.0, 1.8, 0.0);
     let mut point = start;
     for _ in 0..80 {
         point += vel * 0.1;
-        h.send(UAV, ned(point, vel));
+        h.target(UAV, 3520, point, vel);
         h.run_s(0.1);
     }
     // A position target alone lags a moving point by speed / P (1.8 m here).
@@ -236,7 +218,7 @@ fn a_position_with_a_velocity_is_tracked_at_that_velocity_and_the_feed_forward_l
     assert!((h.pos(UAV) - point).norm() < 0.3, "keeps up with it: {:?} vs {point:?}", h.pos(UAV));
     // No new target: after GUID_TIMEOUT the vehicle holds the last point instead of flying on.
     let last = Vector3::new(start.x, h.pos(UAV).y + 1.0, start.z);
-    h.send(UAV, ned(last, vel));
+    h.target(UAV, 3520, last, vel);
     h.run_s(10.0);
     assert!((h.pos(UAV) - last).norm() < 0.3, "held {last:?}, at {:?}", h.pos(UAV));
     assert!(h.sim.world.kinematics(UAV).vel_m_s.norm() < 0.2);

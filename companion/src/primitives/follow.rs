@@ -121,18 +121,12 @@ impl PathTracker {
     pub fn aim(&self, position_m: Vector3<f64>, ahead_m: f64) -> Vector3<f64> {
         let on_path = self.point_at(self.progress_m);
         let error = flat(on_path - position_m, self.planar);
-        let along = self.direction_at(self.progress_m);
+        // The direction of the segment the vehicle is on (none on a one-point path).
+        let along = match (self.points.get(self.segment), self.points.get(self.segment + 1)) {
+            (Some(a), Some(b)) => flat(b - a, self.planar).try_normalize(1e-12).unwrap_or_default(),
+            _ => Vector3::zeros(),
+        };
         self.carrot(ahead_m) + (error - along * error.dot(&along))
-    }
-
-    /// The unit direction of the path at arc length `s_m` (zero on a one-point path).
-    fn direction_at(&self, s_m: f64) -> Vector3<f64> {
-        let s = s_m.clamp(0.0, self.length_m());
-        let i = (1..self.points.len()).find(|&i| s < self.at_m[i] || i + 1 == self.points.len());
-        match i {
-            Some(i) => flat(self.points[i] - self.points[i - 1], self.planar).try_normalize(1e-12).unwrap_or_default(),
-            None => Vector3::zeros(),
-        }
     }
 
     /// Distance of `v` from the segment `a`–`b`.
