@@ -3,7 +3,7 @@
 
 use crate::dtc::{Criteria, Stats};
 use crate::format::{parse_file_contents, ParseError};
-use crate::gpgp::ScheduleEntry;
+use crate::schedule::ScheduleEntry;
 use crate::sim::{self, BusConfig, Report};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;

@@ -5,13 +5,28 @@
 //! over agents, never a sum.
 
 use crate::dtc::Stats;
-use crate::gpgp::ScheduleEntry;
 use crate::model::{NleKind, NodeId, Tree};
 use crate::nle::{self, NleContext, Qcd};
+use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BinaryHeap, HashMap};
 
 /// Label of waiting entries.
 pub const SLACK: &str = "slack";
+
+/// One entry of a timed schedule; `label` is `"slack"` for waiting.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScheduleEntry {
+    /// Method label, or `"slack"`.
+    pub label: String,
+    /// Human name of the method (`"slack"` for waiting).
+    pub name: String,
+    /// Start, seconds.
+    #[serde(rename = "start")]
+    pub start_s: f64,
+    /// End, seconds.
+    #[serde(rename = "end")]
+    pub end_s: f64,
+}
 
 /// `to` may start only at `from`'s end plus `lag_s`.
 #[derive(Debug, Clone, PartialEq)]

@@ -1,8 +1,8 @@
 //! Per-method quality/cost/duration inputs of the scheduler and who executes each.
 
 use crate::distribution::Distribution;
-use crate::gpgp::Estimate;
 use crate::model::{NodeId, NodeKind, Tree};
+use serde::{Deserialize, Serialize};
 
 /// What the scheduler assumes about one method.
 #[derive(Debug, Clone, PartialEq)]
@@ -15,6 +15,18 @@ pub struct MethodStats {
     pub duration_s: Distribution,
     /// The agent that executes it.
     pub agent: String,
+}
+
+/// Expected quality, cost and duration of a method as its owner estimates them (what
+/// [`Stats::set_estimate`] takes; GPGP agents exchange it).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Estimate {
+    /// Expected quality (> 0 to be useful).
+    pub quality: f64,
+    /// Expected cost.
+    pub cost: f64,
+    /// Expected duration, seconds.
+    pub duration_s: f64,
 }
 
 /// Inputs for every method, indexed by node (None for tasks).

@@ -1,6 +1,6 @@
 //! Where estimates of a method's quality, cost and duration come from.
 
-use super::message::Estimate;
+use crate::dtc::Estimate;
 use crate::model::{NodeId, Tree};
 
 /// Estimates the methods an agent owns (the owner implements it, e.g. with a path

@@ -1,7 +1,9 @@
 //! What agents say to each other. Every variant maps onto one coordination message kind
 //! of the wire dialect; only `TaskView`, `Award` and `Schedule` carry lists.
 
+use crate::dtc::Estimate;
 use crate::model::ViewEntry;
+use crate::schedule::ScheduleEntry;
 use serde::{Deserialize, Serialize};
 
 /// A sequenced message. Every message except `Ack` is acknowledged by the receiver and
@@ -45,17 +47,6 @@ pub enum Stage {
     Failed,
 }
 
-/// Expected quality, cost and duration of a method as its owner estimates them.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Estimate {
-    /// Expected quality (> 0 to be useful).
-    pub quality: f64,
-    /// Expected cost.
-    pub cost: f64,
-    /// Expected duration, seconds.
-    pub duration_s: f64,
-}
-
 /// Commitment message kinds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum CommitmentKind {
@@ -67,21 +58,6 @@ pub enum CommitmentKind {
     Met,
     /// The promise will not be kept; `time_s` is the new expected time.
     Missed,
-}
-
-/// One entry of a timed schedule; `label` is `"slack"` for waiting.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ScheduleEntry {
-    /// Method label, or `"slack"`.
-    pub label: String,
-    /// Human name of the method (`"slack"` for waiting).
-    pub name: String,
-    /// Start, seconds.
-    #[serde(rename = "start")]
-    pub start_s: f64,
-    /// End, seconds.
-    #[serde(rename = "end")]
-    pub end_s: f64,
 }
 
 /// Coordination messages.

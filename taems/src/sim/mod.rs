@@ -8,8 +8,9 @@ pub use bus::{Bus, BusConfig};
 pub use report::{rate_alternatives, RatedAlternative, Report};
 
 use crate::dtc::{Criteria, Stats};
-use crate::gpgp::{Agent, AgentConfig, Evaluator, Event, Failure, FileEvaluator, ScheduleEntry, Stage};
+use crate::gpgp::{Agent, AgentConfig, Evaluator, Event, Failure, FileEvaluator, Stage};
 use crate::model::{NodeId, Tree};
+use crate::schedule::ScheduleEntry;
 use std::collections::BTreeMap;
 
 /// Simulated seconds after which a run that has not settled is abandoned.

@@ -2,9 +2,8 @@
 
 use super::bus::Bus;
 use crate::dtc::{self, Criteria, DtcError, Stats};
-use crate::gpgp::ScheduleEntry;
 use crate::model::Tree;
-use crate::schedule::Plan;
+use crate::schedule::{Plan, ScheduleEntry};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 

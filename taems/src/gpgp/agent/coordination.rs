@@ -1,8 +1,8 @@
 //! Stages 1–4: views, non-local evaluation, redundancy and the alternative, commitments.
 
 use super::{Agent, Event, Failure, Promise};
-use crate::dtc::{self, Alternative};
-use crate::gpgp::message::{CommitmentKind, Estimate, Message, Stage};
+use crate::dtc::{self, Alternative, Estimate};
+use crate::gpgp::message::{CommitmentKind, Message, Stage};
 use crate::model::{AgentView, NodeId};
 use crate::schedule::Plan;
 use std::collections::{BTreeMap, HashMap};

@@ -2,9 +2,9 @@
 //! which method to start next, keeps commitments' met/missed state and reschedules.
 
 use super::{Agent, Event, Promise};
-use crate::gpgp::message::{CommitmentKind, Message, ScheduleEntry, Stage};
+use crate::gpgp::message::{CommitmentKind, Message, Stage};
 use crate::model::NodeId;
-use crate::schedule::{Timed, SLACK};
+use crate::schedule::{ScheduleEntry, Timed, SLACK};
 
 impl Agent {
     /// The owner started `label` at `now_s`.

@@ -17,11 +17,11 @@ mod coordination;
 mod execution;
 
 use super::evaluator::Evaluator;
-use super::message::{Envelope, Estimate, Message, ScheduleEntry, Stage, Transmit};
+use super::message::{Envelope, Message, Stage, Transmit};
 use super::transport::Transport;
-use crate::dtc::{Alternative, Criteria, Stats};
+use crate::dtc::{Alternative, Criteria, Estimate, Stats};
 use crate::model::{AgentView, NodeId, Tree};
-use crate::schedule::{Plan, Timed};
+use crate::schedule::{Plan, ScheduleEntry, Timed};
 use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
 
 /// Tunables of an agent.
