@@ -58,11 +58,11 @@ fn cmd(sim: &mut Simulation, v: usize, command: MavCmd, p1: f32, p2: f32, p7: f3
 }
 
 fn goto(sim: &mut Simulation, v: usize, enu: Vector3<f64>) {
-    let ned = frame::enu_to_ned(enu);
+    let [x, y, z] = frame::enu_to_ned_f32(enu);
     let m = MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
-        x: ned.x as f32,
-        y: ned.y as f32,
-        z: ned.z as f32,
+        x,
+        y,
+        z,
         type_mask: PositionTargetTypemask::from_bits_truncate(3576),
         target_system: v as u8 + 1,
         target_component: 1,

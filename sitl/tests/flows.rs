@@ -102,16 +102,17 @@ impl Harness {
 
     /// A GUIDED target of `type_mask` with a position and a velocity in local ENU, sent as LOCAL_NED.
     fn target(&mut self, vehicle: usize, type_mask: u16, pos_enu: Vector3<f64>, vel_enu: Vector3<f64>) {
-        let (p, v) = (frame::enu_to_ned(pos_enu), frame::enu_to_ned(vel_enu));
+        let [x, y, z] = frame::enu_to_ned_f32(pos_enu);
+        let [vx, vy, vz] = frame::enu_to_ned_f32(vel_enu);
         self.send(
             vehicle,
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
-                x: p.x as f32,
-                y: p.y as f32,
-                z: p.z as f32,
-                vx: v.x as f32,
-                vy: v.y as f32,
-                vz: v.z as f32,
+                x,
+                y,
+                z,
+                vx,
+                vy,
+                vz,
                 type_mask: PositionTargetTypemask::from_bits_truncate(type_mask),
                 target_system: vehicle as u8 + 1,
                 target_component: 1,

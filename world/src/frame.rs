@@ -17,6 +17,18 @@ pub fn ned_to_enu(v: Vector3<f64>) -> Vector3<f64> {
     Vector3::new(v.y, v.x, -v.z)
 }
 
+/// ENU → NED in MAVLink's single precision, as `[x, y, z]` (north, east, down)
+/// for the fields of LOCAL_POSITION_NED, SET_POSITION_TARGET_LOCAL_NED and kin.
+pub fn enu_to_ned_f32(v: Vector3<f64>) -> [f32; 3] {
+    let n = enu_to_ned(v);
+    [n.x as f32, n.y as f32, n.z as f32]
+}
+
+/// MAVLink's single-precision NED `[x, y, z]` → ENU.
+pub fn ned_f32_to_enu([x, y, z]: [f32; 3]) -> Vector3<f64> {
+    ned_to_enu(Vector3::new(x as f64, y as f64, z as f64))
+}
+
 /// ENU yaw (counter-clockwise from east, radians) → NED heading (clockwise from north).
 pub fn enu_yaw_to_ned(yaw_enu_rad: f64) -> f64 {
     wrap_pi(std::f64::consts::FRAC_PI_2 - yaw_enu_rad)
@@ -25,6 +37,23 @@ pub fn enu_yaw_to_ned(yaw_enu_rad: f64) -> f64 {
 /// NED heading (clockwise from north, radians) → ENU yaw.
 pub fn ned_yaw_to_enu(yaw_ned_rad: f64) -> f64 {
     wrap_pi(std::f64::consts::FRAC_PI_2 - yaw_ned_rad)
+}
+
+/// NED yaw rate (clockwise positive) → ENU yaw rate (counter-clockwise positive).
+pub fn ned_yaw_rate_to_enu(rate_ned_rad_s: f64) -> f64 {
+    -rate_ned_rad_s
+}
+
+/// The attitude of an FLU body (x forward, y left, z up) in ENU, as roll,
+/// pitch and yaw → that of the FRD body (x forward, y right, z down) in NED:
+/// roll keeps its sign, pitch flips, yaw becomes a heading.
+pub fn flu_enu_to_frd_ned_euler(roll_rad: f64, pitch_rad: f64, yaw_rad: f64) -> (f64, f64, f64) {
+    (roll_rad, -pitch_rad, enu_yaw_to_ned(yaw_rad))
+}
+
+/// A body-axes vector (body rates) from FLU to FRD: y and z flip.
+pub fn flu_to_frd(v: Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(v.x, -v.y, -v.z)
 }
 
 /// An angle wrapped into (-π, π].
@@ -99,6 +128,8 @@ mod tests {
         let ned = enu_to_ned(enu);
         assert_eq!(ned, Vector3::new(2.0, 1.0, -3.0));
         assert_eq!(ned_to_enu(ned), enu);
+        assert_eq!(enu_to_ned_f32(enu), [2.0, 1.0, -3.0]);
+        assert_eq!(ned_f32_to_enu([2.0, 1.0, -3.0]), enu);
     }
 
     #[test]
@@ -108,6 +139,15 @@ mod tests {
         for a in [-3.0, -1.0, 0.0, 0.5, 3.1] {
             assert!((ned_yaw_to_enu(enu_yaw_to_ned(a)) - a).abs() < 1e-9);
         }
+        assert_eq!(ned_yaw_rate_to_enu(0.5), -0.5);
+    }
+
+    #[test]
+    fn flu_body_in_enu_is_frd_body_in_ned() {
+        let (roll, pitch, heading) = flu_enu_to_frd_ned_euler(0.1, 0.2, 0.0);
+        assert_eq!((roll, pitch), (0.1, -0.2));
+        assert!((heading - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert_eq!(flu_to_frd(Vector3::new(1.0, 2.0, 3.0)), Vector3::new(1.0, -2.0, -3.0));
     }
 
     #[test]

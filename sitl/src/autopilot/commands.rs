@@ -8,8 +8,12 @@
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::*;
 
-use super::{modes, streams, telemetry, Autopilot, Destination, PeerId};
+use super::guided::GuidedTarget;
+use super::machine::Autopilot;
+use super::transmit::Destination;
+use super::{modes, streams, telemetry};
 use crate::physics::{GripTarget, World};
+use crate::serve::PeerId;
 use world::VehicleKind;
 
 /// param2 values that force arming / disarming (ArduPilot's magic numbers).
@@ -202,7 +206,7 @@ impl Autopilot {
         }
         self.hold_m = self.kin.pos_m;
         self.takeoff_z_m = Some(z);
-        self.guided = super::guided::GuidedTarget::Position { pos_m: nalgebra::Vector3::new(self.hold_m.x, self.hold_m.y, z), yaw_rad: None };
+        self.guided = GuidedTarget::Position { pos_m: nalgebra::Vector3::new(self.hold_m.x, self.hold_m.y, z), yaw_rad: None };
         self.landed_since_us = None;
         self.landed_state = MavLandedState::MAV_LANDED_STATE_TAKEOFF;
         MAV_RESULT_ACCEPTED

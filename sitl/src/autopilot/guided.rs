@@ -77,8 +77,7 @@ pub fn interpret(kind: VehicleKind, sp: &Setpoint, r: &Reference, now_us: u64) -
         return Err(Refused::Mask);
     }
     let yaw = (m & mask::YAW == 0 && sp.yaw_ned_rad.is_finite()).then(|| frame::ned_yaw_to_enu(sp.yaw_ned_rad));
-    // NED yaw rate is clockwise positive; ENU is counter-clockwise.
-    let yaw_rate = (m & mask::YAW_RATE == 0 && sp.yaw_rate_ned_rad_s.is_finite()).then_some(-sp.yaw_rate_ned_rad_s);
+    let yaw_rate = (m & mask::YAW_RATE == 0 && sp.yaw_rate_ned_rad_s.is_finite()).then_some(frame::ned_yaw_rate_to_enu(sp.yaw_rate_ned_rad_s));
     let finite = |a: [f64; 3]| a.iter().all(|x| x.is_finite());
     if (use_pos && !finite(sp.pos)) || (use_vel && !finite(sp.vel_ned_m_s)) {
         return Err(Refused::Mask);

@@ -5,9 +5,11 @@ use mavlink::dialects::ardupilotmega::*;
 use mavlink::{MavHeader, Message};
 
 use super::guided::{self, GuidedTarget, Setpoint};
-use super::{modes, streams, telemetry, Autopilot, Destination, Outgoing, PeerId, Transmit};
+use super::machine::Autopilot;
+use super::transmit::{Destination, Outgoing, Transmit};
+use super::{modes, streams, telemetry};
 use crate::physics::World;
-use crate::serve::Inbound;
+use crate::serve::{Inbound, PeerId};
 
 /// MAVFTP opcodes and the error we answer with.
 const FTP_NAK: u8 = 129;

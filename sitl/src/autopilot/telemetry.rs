@@ -7,8 +7,8 @@ use nalgebra::Vector3;
 use world::frame;
 use world::VehicleKind;
 
+use super::guided::GuidedTarget;
 use super::modes;
-use super::Autopilot;
 use crate::physics::{Kinematics, World};
 
 /// Simulated wall clock: SYSTEM_TIME reports this epoch plus simulated time,
@@ -19,11 +19,23 @@ pub fn time_boot_ms(now_us: u64) -> u32 {
     (now_us / 1000) as u32
 }
 
-/// FLU body attitude (ENU world) → FRD body attitude (NED world):
-/// roll keeps its sign, pitch flips, yaw becomes a heading.
-fn ned_attitude(k: &Kinematics) -> (f64, f64, f64, Vector3<f64>) {
-    let rates = Vector3::new(k.body_rate_rad_s.x, -k.body_rate_rad_s.y, -k.body_rate_rad_s.z);
-    (k.roll_rad, -k.pitch_rad, frame::enu_yaw_to_ned(k.yaw_rad), rates)
+/// What HEARTBEAT, SYS_STATUS and EXTENDED_SYS_STATE report of an autopilot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleStatus {
+    pub kind: VehicleKind,
+    pub mode: u32,
+    pub armed: bool,
+    pub crashed: bool,
+    pub landed_state: MavLandedState,
+    /// Whether the pre-arm checks pass.
+    pub prearm_ok: bool,
+}
+
+impl VehicleStatus {
+    /// Resting (ground or deck) and not taking off.
+    fn landed(&self) -> bool {
+        self.landed_state == MavLandedState::MAV_LANDED_STATE_ON_GROUND
+    }
 }
 
 fn heading_cdeg(yaw_enu_rad: f64) -> u16 {
@@ -31,34 +43,34 @@ fn heading_cdeg(yaw_enu_rad: f64) -> u16 {
     ((deg * 100.0).round() as u16) % 36000
 }
 
-pub fn heartbeat(ap: &Autopilot) -> MavMessage {
-    let kind = ap.kind;
+pub fn heartbeat(status: &VehicleStatus) -> MavMessage {
+    let kind = status.kind;
     let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
     match kind {
         VehicleKind::Multicopter => {
             base |= MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED | MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED;
         }
         VehicleKind::Ugv => {
-            if matches!(ap.mode, modes::rover::MANUAL | modes::rover::ACRO) {
+            if matches!(status.mode, modes::rover::MANUAL | modes::rover::ACRO) {
                 base |= MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED;
             }
         }
     }
-    if modes::uses_position_control(kind, ap.mode) {
+    if modes::uses_position_control(kind, status.mode) {
         base |= MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
     }
-    if ap.armed {
+    if status.armed {
         base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
     }
-    let system_status = if ap.crashed {
+    let system_status = if status.crashed {
         MavState::MAV_STATE_CRITICAL
-    } else if ap.armed && (kind == VehicleKind::Ugv || !ap.landed()) {
+    } else if status.armed && (kind == VehicleKind::Ugv || !status.landed()) {
         MavState::MAV_STATE_ACTIVE
     } else {
         MavState::MAV_STATE_STANDBY
     };
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: ap.mode,
+        custom_mode: status.mode,
         mavtype: match kind {
             VehicleKind::Multicopter => MavType::MAV_TYPE_QUADROTOR,
             VehicleKind::Ugv => MavType::MAV_TYPE_GROUND_ROVER,
@@ -70,7 +82,7 @@ pub fn heartbeat(ap: &Autopilot) -> MavMessage {
     })
 }
 
-pub fn sys_status(ap: &Autopilot) -> MavMessage {
+pub fn sys_status(status: &VehicleStatus) -> MavMessage {
     use MavSysStatusSensor as S;
     let present = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
         | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -86,7 +98,7 @@ pub fn sys_status(ap: &Autopilot) -> MavMessage {
         | S::MAV_SYS_STATUS_AHRS
         | S::MAV_SYS_STATUS_SENSOR_BATTERY;
     let mut health = present;
-    if ap.prearm_failure().is_none() {
+    if status.prearm_ok {
         health |= S::MAV_SYS_STATUS_PREARM_CHECK;
     }
     MavMessage::SYS_STATUS(SYS_STATUS_DATA {
@@ -102,7 +114,8 @@ pub fn sys_status(ap: &Autopilot) -> MavMessage {
 }
 
 pub fn attitude(k: &Kinematics, now_us: u64) -> MavMessage {
-    let (roll, pitch, yaw, rates) = ned_attitude(k);
+    let (roll, pitch, yaw) = frame::flu_enu_to_frd_ned_euler(k.roll_rad, k.pitch_rad, k.yaw_rad);
+    let rates = frame::flu_to_frd(k.body_rate_rad_s);
     MavMessage::ATTITUDE(ATTITUDE_DATA {
         time_boot_ms: time_boot_ms(now_us),
         roll: roll as f32,
@@ -115,16 +128,32 @@ pub fn attitude(k: &Kinematics, now_us: u64) -> MavMessage {
 }
 
 pub fn local_position(k: &Kinematics, now_us: u64) -> MavMessage {
-    let p = frame::enu_to_ned(k.pos_m);
-    let v = frame::enu_to_ned(k.vel_m_s);
-    MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+    let [x, y, z] = frame::enu_to_ned_f32(k.pos_m);
+    let [vx, vy, vz] = frame::enu_to_ned_f32(k.vel_m_s);
+    MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA { time_boot_ms: time_boot_ms(now_us), x, y, z, vx, vy, vz })
+}
+
+/// POSITION_TARGET_LOCAL_NED: the active GUIDED target, with the type_mask of
+/// what it sets (position 3576, position and velocity 3520, velocity 3527).
+pub fn position_target(target: &GuidedTarget, now_us: u64) -> MavMessage {
+    let (pos, vel, mask) = match *target {
+        GuidedTarget::Hold { pos_m, .. } | GuidedTarget::Position { pos_m, .. } => (pos_m, Vector3::zeros(), 3576u16),
+        GuidedTarget::Track { pos_m, vel_m_s, .. } => (pos_m, vel_m_s, 3520u16),
+        GuidedTarget::Velocity { vel_m_s, .. } => (Vector3::zeros(), vel_m_s, 3527u16),
+    };
+    let [x, y, z] = frame::enu_to_ned_f32(pos);
+    let [vx, vy, vz] = frame::enu_to_ned_f32(vel);
+    MavMessage::POSITION_TARGET_LOCAL_NED(POSITION_TARGET_LOCAL_NED_DATA {
         time_boot_ms: time_boot_ms(now_us),
-        x: p.x as f32,
-        y: p.y as f32,
-        z: p.z as f32,
-        vx: v.x as f32,
-        vy: v.y as f32,
-        vz: v.z as f32,
+        x,
+        y,
+        z,
+        vx,
+        vy,
+        vz,
+        type_mask: PositionTargetTypemask::from_bits_truncate(mask),
+        coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+        ..Default::default()
     })
 }
 
@@ -182,10 +211,10 @@ pub fn vfr_hud(k: &Kinematics, world: &World) -> MavMessage {
     })
 }
 
-pub fn extended_sys_state(ap: &Autopilot) -> MavMessage {
+pub fn extended_sys_state(status: &VehicleStatus) -> MavMessage {
     MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
         vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
-        landed_state: ap.landed_state,
+        landed_state: status.landed_state,
     })
 }
 
@@ -209,14 +238,14 @@ pub fn battery(energy: f64) -> MavMessage {
 
 pub fn home_position(world: &World, home_m: Vector3<f64>, now_us: u64) -> MavMessage {
     let g = world.scenario.origin.enu_to_geodetic(home_m);
-    let ned = frame::enu_to_ned(home_m);
+    let [x, y, z] = frame::enu_to_ned_f32(home_m);
     MavMessage::HOME_POSITION(HOME_POSITION_DATA {
         latitude: (g.lat_deg * 1e7).round() as i32,
         longitude: (g.lon_deg * 1e7).round() as i32,
         altitude: (g.alt_m * 1000.0).round() as i32,
-        x: ned.x as f32,
-        y: ned.y as f32,
-        z: ned.z as f32,
+        x,
+        y,
+        z,
         q: [1.0, 0.0, 0.0, 0.0],
         approach_x: 0.0,
         approach_y: 0.0,

@@ -5,4 +5,4 @@ pub mod codec;
 pub mod peers;
 
 pub use codec::{FrameDecoder, Inbound, encode, encode_unknown_command_ack};
-pub use peers::{PeerAddr, PeerTable};
+pub use peers::{PeerAddr, PeerId, PeerTable};

@@ -5,7 +5,10 @@ use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use crate::autopilot::PeerId;
+/// A client of a vehicle, as the peer table numbers them; the autopilot
+/// addresses its replies with it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct PeerId(pub u64);
 
 /// Where a peer is reached.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
