@@ -151,8 +151,8 @@ impl Telemetry {
             MavMessage::LOCAL_POSITION_NED(p) => {
                 self.saw_time(p.time_boot_ms);
                 self.local = Some(LocalPosition {
-                    position_m: frame::ned_to_enu(Vector3::new(p.x as f64, p.y as f64, p.z as f64)),
-                    velocity_m_s: frame::ned_to_enu(Vector3::new(p.vx as f64, p.vy as f64, p.vz as f64)),
+                    position_m: frame::ned_f32_to_enu([p.x, p.y, p.z]),
+                    velocity_m_s: frame::ned_f32_to_enu([p.vx, p.vy, p.vz]),
                     time_boot_ms: p.time_boot_ms,
                 });
             }

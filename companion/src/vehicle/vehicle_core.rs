@@ -362,18 +362,19 @@ impl VehicleCore {
     /// The target for `sp`; none for [`Setpoint::HoldHere`] while the position is unknown.
     fn setpoint_message(&self, sp: Setpoint, target: CommandTarget, stack: &dyn FlightStack) -> Option<MavMessage> {
         let (mask, p, v) = match sp {
-            Setpoint::Position { position_m } => (stack.position_mask(), frame::enu_to_ned(position_m), Vector3::zeros()),
-            Setpoint::Velocity { velocity_m_s } => (stack.velocity_mask(), Vector3::zeros(), frame::enu_to_ned(velocity_m_s)),
-            Setpoint::HoldHere => (stack.position_mask(), frame::enu_to_ned(self.telemetry.position_m()?), Vector3::zeros()),
+            Setpoint::Position { position_m } => (stack.position_mask(), position_m, Vector3::zeros()),
+            Setpoint::Velocity { velocity_m_s } => (stack.velocity_mask(), Vector3::zeros(), velocity_m_s),
+            Setpoint::HoldHere => (stack.position_mask(), self.telemetry.position_m()?, Vector3::zeros()),
         };
+        let ([x, y, z], [vx, vy, vz]) = (frame::enu_to_ned_f32(p), frame::enu_to_ned_f32(v));
         Some(MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
             time_boot_ms: self.telemetry.time_boot_ms.unwrap_or(0),
-            x: p.x as f32,
-            y: p.y as f32,
-            z: p.z as f32,
-            vx: v.x as f32,
-            vy: v.y as f32,
-            vz: v.z as f32,
+            x,
+            y,
+            z,
+            vx,
+            vy,
+            vz,
             afx: 0.0,
             afy: 0.0,
             afz: 0.0,
