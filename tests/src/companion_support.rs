@@ -1,83 +1,17 @@
-//! Helpers for the companion's end-to-end tests: the SITL as a child process that
-//! dies with the test, a lossy UDP relay, and an in-process companion.
+//! Helpers for the companion's end-to-end tests: a lossy UDP relay, and an
+//! in-process companion runtime. (The SITL process is [`crate::sitl::Sitl`].)
 
 use std::net::SocketAddr;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
-use companion::link::{FrameDecoder, HubBuilder, LinkAddress};
-use companion::primitives::{Executor, SafetyPolicy};
-use companion::vehicle::{CoreConfig, Vehicle};
+use companion::link::{FrameDecoder, LinkAddress};
+use companion::runtime::{Companion, CompanionConfig, SITL_BASE_PORT};
 use mavlink::dialects::ardupilotmega::MavMessage;
+use world::Scenario;
 use tokio::net::UdpSocket;
-
-/// The SITL binary, killed when dropped (also when the test panics).
-pub struct Sitl {
-    child: Child,
-    pub base_port: u16,
-    pub summary: PathBuf,
-}
-
-impl Sitl {
-    /// Starts `sitl --base-port base_port --speedup speedup` on the built-in yard (plus `extra` args).
-    pub fn start(base_port: u16, speedup: f64, extra: &[&str]) -> Sitl {
-        let dir = std::env::temp_dir().join(format!("companion-e2e-{}-{base_port}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("temp dir");
-        let summary = dir.join("summary.json");
-        let _ = std::fs::remove_file(&summary);
-        let child = Command::new(crate::binary("sitl"))
-            .args(["--base-port", &base_port.to_string(), "--speedup", &speedup.to_string(), "--summary"])
-            .arg(&summary)
-            .args(extra)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("the sitl binary starts");
-        Sitl { child, base_port, summary }
-    }
-
-    /// The UDP port of vehicle `index` (file order).
-    pub fn port(&self, index: usize) -> u16 {
-        self.base_port + 10 * index as u16
-    }
-
-    pub fn pid(&self) -> u32 {
-        self.child.id()
-    }
-
-    /// Freezes (SIGSTOP) or thaws (SIGCONT) the SITL: the autopilots go silent.
-    pub fn pause(&self, paused: bool) {
-        let sig = if paused { "-STOP" } else { "-CONT" };
-        let ok = Command::new("kill").args([sig, &self.child.id().to_string()]).status().map(|s| s.success());
-        assert!(matches!(ok, Ok(true)), "kill {sig} failed");
-    }
-
-    /// Stops the SITL with SIGTERM and reads its summary JSON (bounded wait).
-    pub fn stop_and_summarise(mut self) -> serde_json::Value {
-        let _ = Command::new("kill").args(["-CONT", &self.child.id().to_string()]).status();
-        let _ = Command::new("kill").args(["-TERM", &self.child.id().to_string()]).status();
-        for _ in 0..100 {
-            if let Ok(Some(_)) = self.child.try_wait() {
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        let text = std::fs::read_to_string(&self.summary).unwrap_or_else(|e| panic!("no SITL summary at {}: {e}", self.summary.display()));
-        serde_json::from_str(&text).expect("the summary is JSON")
-    }
-}
-
-impl Drop for Sitl {
-    fn drop(&mut self) {
-        let _ = Command::new("kill").args(["-CONT", &self.child.id().to_string()]).status();
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
 
 /// A UDP relay between a companion and a SITL port that drops a share of the
 /// datagrams each way (seeded, repeatable), and counts what the companion sent.
@@ -150,21 +84,18 @@ impl Drop for LossyRelay {
     }
 }
 
-/// An in-process companion for one vehicle: its vehicle handle and executor.
-pub struct TestCompanion {
-    pub vehicle: Vehicle,
-    pub executor: Executor,
-    pub hub: companion::link::Hub,
-}
-
-/// Connects a companion to `udpout:127.0.0.1:port` as system `sysid`, optionally recording a tlog.
-pub fn companion(port: u16, sysid: u8, holonomic: bool, tlog: Option<&Path>) -> TestCompanion {
-    let mut hub = HubBuilder::new();
-    let link = hub.link(LinkAddress::UdpOut { host: "127.0.0.1".into(), port });
-    hub.tlog(tlog.map(Path::to_path_buf));
-    let hub = hub.start::<MavMessage>().expect("hub starts");
-    let vehicle =
-        Vehicle::spawn(&hub, link, CoreConfig { system_id: Some(sysid), holonomic_ugv: holonomic, ..CoreConfig::default() });
-    let executor = Executor::new(vehicle.clone(), SafetyPolicy::default());
-    TestCompanion { vehicle, executor, hub }
+/// An in-process companion runtime for vehicle `name` of the built-in yard, its
+/// autopilot at `udpout:127.0.0.1:port` as system `sysid`, optionally recording a tlog.
+pub fn companion(port: u16, name: &str, sysid: u8, tlog: Option<&Path>) -> Companion {
+    let config = CompanionConfig {
+        scenario: Scenario::builtin(),
+        vehicle: name.into(),
+        connect: Some(LinkAddress::UdpOut { host: "127.0.0.1".into(), port }),
+        base_port: SITL_BASE_PORT,
+        links: Vec::new(),
+        forward: false,
+        tlog: tlog.map(Path::to_path_buf),
+        sysid: Some(sysid),
+    };
+    Companion::start(config).expect("the companion starts")
 }

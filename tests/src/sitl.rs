@@ -2,7 +2,7 @@
 //! clients against it, every wait bounded, every process killed on drop.
 
 use std::io::{BufRead, BufReader};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -15,19 +15,27 @@ pub struct Sitl {
     /// Port of vehicle 0 (the UAV in valve_yard); vehicle i is base + 10 i.
     pub base_port: u16,
     pub speedup: f64,
+    /// Where the SITL writes its summary JSON when it stops.
+    pub summary: PathBuf,
     lines: mpsc::Receiver<String>,
 }
 
 impl Sitl {
     /// Starts `sitl --base-port base_port --speedup speedup extra...` and waits
-    /// (at most 30 s) until it says it is ready.
+    /// (at most 30 s) until it says it is ready. Unless `extra` names one, the
+    /// summary goes to a scratch directory of its own.
     pub fn start(base_port: u16, speedup: f64, extra: &[&str]) -> Sitl {
         let mut cmd = Command::new(binary("sitl"));
-        cmd.args(["--base-port", &base_port.to_string(), "--speedup", &speedup.to_string()])
-            .args(extra)
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit());
+        cmd.args(["--base-port", &base_port.to_string(), "--speedup", &speedup.to_string()]).args(extra);
+        let summary = match extra.iter().position(|a| *a == "--summary") {
+            Some(i) => PathBuf::from(extra.get(i + 1).expect("--summary takes a file")),
+            None => {
+                let summary = scratch_dir(&format!("sitl-{base_port}")).join("summary.json");
+                cmd.arg("--summary").arg(&summary);
+                summary
+            }
+        };
+        cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::inherit());
         let mut child = cmd.spawn().expect("sitl starts");
         let stdout = child.stdout.take().expect("piped stdout");
         let (tx, lines) = mpsc::channel();
@@ -38,7 +46,7 @@ impl Sitl {
                 }
             }
         });
-        let mut sitl = Sitl { child, base_port, speedup, lines };
+        let mut sitl = Sitl { child, base_port, speedup, summary, lines };
         sitl.wait_line("sitl: ready", Duration::from_secs(30));
         sitl
     }
@@ -56,8 +64,13 @@ impl Sitl {
         }
     }
 
-    pub fn port(&self, vehicle: usize) -> u16 {
-        self.base_port + 10 * vehicle as u16
+    /// The UDP (and TCP) port of vehicle `index` (scenario order).
+    pub fn port(&self, index: usize) -> u16 {
+        self.base_port + 10 * index as u16
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.child.id()
     }
 
     /// Whether the process is still running.
@@ -65,10 +78,18 @@ impl Sitl {
         matches!(self.child.try_wait(), Ok(None))
     }
 
-    /// Sends SIGTERM and waits (at most `timeout`) for a clean exit.
+    /// Freezes (SIGSTOP) or thaws (SIGCONT) the SITL: the autopilots go silent.
+    pub fn pause(&self, paused: bool) {
+        let sig = if paused { "-STOP" } else { "-CONT" };
+        let ok = signal(&self.child, sig);
+        assert!(ok, "kill {sig} failed");
+    }
+
+    /// Sends SIGTERM (after a SIGCONT, in case it is paused) and waits (at most
+    /// `timeout`) for a clean exit.
     pub fn terminate(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
-        let pid = self.child.id().to_string();
-        let _ = Command::new("kill").args(["-TERM", &pid]).status();
+        signal(&self.child, "-CONT");
+        signal(&self.child, "-TERM");
         let deadline = Instant::now() + timeout;
         while Instant::now() < deadline {
             if let Ok(Some(status)) = self.child.try_wait() {
@@ -78,10 +99,23 @@ impl Sitl {
         }
         None
     }
+
+    /// Stops the SITL (bounded wait) and reads its summary JSON.
+    pub fn stop_and_summarise(mut self) -> serde_json::Value {
+        self.terminate(Duration::from_secs(5));
+        let text = std::fs::read_to_string(&self.summary).unwrap_or_else(|e| panic!("no SITL summary at {}: {e}", self.summary.display()));
+        serde_json::from_str(&text).expect("the summary is JSON")
+    }
+}
+
+/// Sends `sig` (`-TERM`, `-STOP`, ...) to `child`; whether `kill` succeeded.
+fn signal(child: &Child, sig: &str) -> bool {
+    Command::new("kill").args([sig, &child.id().to_string()]).status().is_ok_and(|s| s.success())
 }
 
 impl Drop for Sitl {
     fn drop(&mut self) {
+        signal(&self.child, "-CONT");
         let _ = self.child.kill();
         let _ = self.child.wait();
     }

@@ -6,7 +6,9 @@ use std::time::Duration;
 
 use companion::primitives::{Executor, Primitive, PrimitiveError};
 use companion::vehicle::{LandedState, LinkState, Telemetry, Vehicle, VehicleError};
-use mission_tests::companion_support::{LossyRelay, Sitl, TestCompanion, companion};
+use companion::runtime::Companion;
+use mission_tests::companion_support::{LossyRelay, companion};
+use mission_tests::sitl::Sitl;
 use nalgebra::Vector3;
 use tokio::sync::watch;
 use world::{PlanOptions, RobotKind, Scenario, World};
@@ -14,8 +16,8 @@ use world::{PlanOptions, RobotKind, Scenario, World};
 /// Every test is bounded in wall time.
 const TEST_BUDGET: Duration = Duration::from_secs(240);
 
-async fn connected(port: u16, sysid: u8, holonomic: bool, tlog: Option<&std::path::Path>) -> TestCompanion {
-    let c = companion(port, sysid, holonomic, tlog);
+async fn connected(port: u16, name: &str, sysid: u8, tlog: Option<&std::path::Path>) -> Companion {
+    let c = companion(port, name, sysid, tlog);
     c.vehicle.wait_connected(Duration::from_secs(30)).await.expect("the SITL's autopilot answers");
     c.vehicle.wait_for("a local position", Duration::from_secs(30), |t| t.local.is_some()).await.expect("local position");
     c
@@ -55,7 +57,7 @@ fn assert_no_crash(summary: &serde_json::Value) {
 }
 
 /// Take off, fly a planned path around crates_a, land: checked from telemetry.
-async fn fly_around_and_land(c: &TestCompanion) {
+async fn fly_around_and_land(c: &Companion) {
     let goal = Vector3::new(12.0, 10.0, 2.0);
     run(&c.executor, Primitive::TakeOff { altitude_m: 2.0 }).await;
     let start = pos(&c.vehicle);
@@ -80,7 +82,7 @@ async fn uav_flies_a_planned_path_around_obstacles_and_lands_and_the_tlog_decode
         std::fs::create_dir_all(&dir).unwrap();
         let tlog = dir.join("fly.tlog");
         {
-            let c = connected(sitl.port(0), 1, false, Some(&tlog)).await;
+            let c = connected(sitl.port(0), "uav", 1, Some(&tlog)).await;
             fly_around_and_land(&c).await;
             assert!(c.vehicle.snapshot().energy.unwrap_or(0.0) > 0.0, "energy is reported");
             tokio::time::sleep(Duration::from_millis(700)).await; // the hub flushes the tlog
@@ -110,7 +112,7 @@ async fn uav_flies_a_planned_path_around_obstacles_and_lands_and_the_tlog_decode
 async fn ugv_drives_a_planned_path() {
     tokio::time::timeout(TEST_BUDGET, async {
         let sitl = Sitl::start(16100, 10.0, &[]);
-        let c = connected(sitl.port(1), 2, true, None).await;
+        let c = connected(sitl.port(1), "ugv", 2, None).await;
         let start = pos(&c.vehicle);
         let goal = Vector3::new(10.0, 20.0, 0.0);
         assert!(straight_line_blocked(RobotKind::Ugv, Vector3::new(start.x, start.y, 0.0), goal));
@@ -149,8 +151,8 @@ async fn uav_lands_on_the_moved_ugv_rides_perches_lifts_it_over_the_pipeline_and
         let ugv_spec = scenario.vehicle("ugv").unwrap().clone();
         let uav_spec = scenario.vehicle("uav").unwrap().clone();
         let sitl = Sitl::start(16200, 10.0, &[]);
-        let uav = connected(sitl.port(0), 1, false, None).await;
-        let ugv = connected(sitl.port(1), 2, true, None).await;
+        let uav = connected(sitl.port(0), "uav", 1, None).await;
+        let ugv = connected(sitl.port(1), "ugv", 2, None).await;
         // The UGV moves away from where the UAV last saw it.
         let moved = Vector3::new(6.0, 4.5, 0.0);
         run(&ugv.executor, Primitive::DrivePath { path: plan(RobotKind::Ugv, pos(&ugv.vehicle), moved) }).await;
@@ -195,7 +197,7 @@ async fn uav_grips_and_turns_the_valve_and_a_refusal_speaks_the_vehicles_words()
         let scenario = Scenario::builtin();
         let uav_spec = scenario.vehicle("uav").unwrap().clone();
         let sitl = Sitl::start(16300, 20.0, &[]);
-        let c = connected(sitl.port(0), 1, false, None).await;
+        let c = connected(sitl.port(0), "uav", 1, None).await;
         run(&c.executor, Primitive::TakeOff { altitude_m: 2.0 }).await;
         // Turning before gripping is refused, and the refusal carries the SITL's STATUSTEXT.
         let mut texts = c.vehicle.status_texts();
@@ -233,8 +235,8 @@ async fn a_link_dropping_a_fifth_of_the_frames_both_ways_still_flies_and_drives(
         let sitl = Sitl::start(16400, 10.0, &[]);
         let uav_relay = LossyRelay::start(16450, sitl.port(0), 0.2, 7).await;
         let ugv_relay = LossyRelay::start(16451, sitl.port(1), 0.2, 11).await;
-        let uav = connected(uav_relay.port, 1, false, None).await;
-        let ugv = connected(ugv_relay.port, 2, true, None).await;
+        let uav = connected(uav_relay.port, "uav", 1, None).await;
+        let ugv = connected(ugv_relay.port, "ugv", 2, None).await;
         let (fly, drive) = tokio::join!(fly_around_and_land(&uav), async {
             let goal = Vector3::new(10.0, 20.0, 0.0);
             let path = plan(RobotKind::Ugv, pos(&ugv.vehicle), goal);
@@ -255,7 +257,7 @@ async fn link_loss_is_reported_stops_commanding_and_recovers() {
     tokio::time::timeout(TEST_BUDGET, async {
         let sitl = Sitl::start(16500, 5.0, &[]);
         let relay = LossyRelay::start(16550, sitl.port(1), 0.0, 1).await;
-        let c = connected(relay.port, 2, true, None).await;
+        let c = connected(relay.port, "ugv", 2, None).await;
         // A setpoint stream is running (GUIDED, armed, holding).
         c.vehicle.action().set_offboard_mode().await.unwrap();
         c.vehicle.action().arm().await.unwrap();

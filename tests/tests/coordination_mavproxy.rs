@@ -7,8 +7,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use mission_tests::coordination::*;
-use mission_tests::companion_support::Sitl;
-use mission_tests::sitl::scratch_dir;
+use mission_tests::sitl::{Sitl, scratch_dir};
 use mission_tests::{assert_same_schedule, binary, workspace_root};
 
 /// Kills the child on drop, so a failing test leaves nothing running.

@@ -9,7 +9,7 @@ use clap::Args;
 use world::scenario::Override;
 use world::Scenario;
 
-use crate::mission::{self, demo, plan};
+use crate::mission::{self, demo, geometry, plan};
 
 /// `companion demo` arguments.
 #[derive(Debug, Clone, Args)]
@@ -49,7 +49,7 @@ pub fn main(args: DemoArgs) -> ExitCode {
         let scenario = Scenario::load_or_builtin(args.scenario.as_deref(), &args.overrides)?;
         let tree = mission::load_mission(None)?;
         let criteria = mission::load_criteria(None)?;
-        let p = plan::plan(&scenario, &tree, &criteria, &plan::default_plan_options())?;
+        let p = plan::plan(&scenario, &tree, &criteria, &geometry::default_plan_options())?;
         Ok((scenario, p))
     })();
     let (scenario, p) = match prepared {

@@ -9,8 +9,9 @@ use clap::Args;
 use nalgebra::Vector3;
 use world::{PlanOptions, RobotKind, VehicleKind, World};
 
-use super::run::{Companion, VehicleArgs, summary};
+use super::run::VehicleArgs;
 use crate::primitives::{Primitive, PrimitiveHandle};
+use crate::runtime::summary;
 use crate::vehicle::LandedState;
 
 /// `companion fly` arguments.
@@ -90,7 +91,7 @@ async fn run_logged(handle: PrimitiveHandle, name: &str) -> anyhow::Result<()> {
 }
 
 async fn fly_async(args: FlyArgs) -> anyhow::Result<()> {
-    let companion = Companion::start(&args.vehicle)?;
+    let companion = args.vehicle.start_companion()?;
     companion.wait_connected(args.vehicle.connect_timeout).await?;
     let scenario = &companion.scenario;
     let me = scenario.vehicle(&companion.vehicle_name).context("vehicle vanished from the scenario")?;

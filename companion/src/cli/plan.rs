@@ -8,7 +8,7 @@ use clap::{Args, ValueEnum};
 use world::scenario::Override;
 use world::Scenario;
 
-use crate::mission::{self, plan};
+use crate::mission::{self, geometry, plan};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Format {
@@ -53,7 +53,7 @@ pub fn main(args: PlanArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match plan::plan(&scenario, &tree, &criteria, &plan::default_plan_options()) {
+    match plan::plan(&scenario, &tree, &criteria, &geometry::default_plan_options()) {
         Ok(p) => {
             match args.format {
                 Format::Text => write_stdout(&plan::to_text(&p)),

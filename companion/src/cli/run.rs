@@ -1,7 +1,7 @@
 //! `companion run`: connect to the vehicle (and any other links), identify as its
 //! onboard computer, record a tlog, route between links, and keep going until
-//! interrupted. [`Companion`] is the run loop's state (vehicle handle + links);
-//! coordination and the mission hook into it.
+//! interrupted; with `--peers` or `--goal`, take part in the mission. The work is
+//! done by [`crate::runtime`] and [`crate::mission`]; this file maps arguments to them.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -9,16 +9,12 @@ use std::time::Duration;
 
 use anyhow::{Context, bail};
 use clap::Args;
-use mavlink::dialects::ardupilotmega::MavMessage;
 use world::Scenario;
 use world::scenario::Override;
 
-use crate::link::{Hub, HubBuilder, LinkAddress, LinkId};
-use crate::primitives::{Executor, SafetyPolicy};
-use crate::vehicle::{CoreConfig, LinkState, Telemetry, Vehicle};
-
-/// The SITL's first vehicle port; vehicle i listens on BASE + 10 i.
-pub const SITL_BASE_PORT: u16 = 5760;
+use crate::link::LinkAddress;
+use crate::mission;
+use crate::runtime::{Companion, CompanionConfig, RuntimeError, SITL_BASE_PORT, summary};
 
 /// Options shared by every subcommand that talks to a vehicle.
 #[derive(Debug, Clone, Args)]
@@ -101,133 +97,26 @@ pub struct MissionArgs {
     pub deck_from: Option<LinkAddress>,
 }
 
-/// A running companion: the scenario, the links and the vehicle.
-pub struct Companion {
-    pub scenario: Scenario,
-    pub vehicle_name: String,
-    pub hub: Hub,
-    /// The autopilot's link.
-    pub vehicle_link: LinkId,
-    /// The `--link` links, in order.
-    pub extra_links: Vec<LinkId>,
-    pub vehicle: Vehicle,
-    pub executor: Executor,
-}
-
-impl Companion {
-    /// Loads the scenario, opens the links and starts the vehicle driver (must run inside tokio).
-    pub fn start(args: &VehicleArgs) -> anyhow::Result<Companion> {
-        let scenario = Scenario::load_or_builtin(args.scenario.as_deref(), &args.overrides).map_err(|e| super::BadInput(e.to_string()))?;
-        let Some(index) = scenario.vehicle_index(&args.vehicle) else {
-            let names: Vec<&str> = scenario.vehicles.iter().map(|v| v.name.as_str()).collect();
-            return Err(super::BadInput(format!("no vehicle {:?} in scenario {:?} (it has: {})", args.vehicle, scenario.name, names.join(", "))).into());
+impl VehicleArgs {
+    /// Loads the scenario and starts the companion runtime: a bad scenario or an
+    /// unknown vehicle name is the user's input (exit 2).
+    pub fn start_companion(&self) -> anyhow::Result<Companion> {
+        let scenario = Scenario::load_or_builtin(self.scenario.as_deref(), &self.overrides).map_err(|e| super::BadInput(e.to_string()))?;
+        let config = CompanionConfig {
+            scenario,
+            vehicle: self.vehicle.clone(),
+            connect: self.connect.clone(),
+            base_port: self.base_port,
+            links: self.links.clone(),
+            forward: self.forward,
+            tlog: self.tlog.clone(),
+            sysid: self.sysid,
         };
-        let kind = scenario.vehicles[index].kind;
-        let port = args.base_port as usize + 10 * index;
-        let Ok(port) = u16::try_from(port) else { bail!("port {port} for vehicle {index} is out of range") };
-        let connect = args.connect.clone().unwrap_or(LinkAddress::UdpOut { host: "127.0.0.1".into(), port });
-        let mut hub = HubBuilder::new();
-        let vehicle_link = hub.link(connect.clone());
-        let extra_links = args.links.iter().map(|a| hub.link(a.clone())).collect();
-        hub.forward(args.forward).tlog(args.tlog.clone());
-        let hub = hub.start::<MavMessage>().context("starting the links")?;
-        let sysid = args.sysid.unwrap_or(index as u8 + 1);
-        let config = CoreConfig {
-            system_id: Some(sysid),
-            // Our SITL's UGV is holonomic (an extension of ArduPilot Rover).
-            holonomic_ugv: kind == world::VehicleKind::Ugv,
-            ..CoreConfig::default()
-        };
-        let vehicle = Vehicle::spawn(&hub, vehicle_link, config);
-        tracing::info!(vehicle = %args.vehicle, sysid, %connect, "companion started");
-        let executor = Executor::new(vehicle.clone(), SafetyPolicy::default());
-        Ok(Companion { scenario, vehicle_name: args.vehicle.clone(), hub, vehicle_link, extra_links, vehicle, executor })
-    }
-
-    /// Waits for the autopilot, with a clear error when it does not answer.
-    pub async fn wait_connected(&self, timeout_s: f64) -> anyhow::Result<()> {
-        let addr = &self.hub.addresses()[self.vehicle_link];
-        self.vehicle
-            .wait_connected(Duration::from_secs_f64(timeout_s))
-            .await
-            .with_context(|| format!("no autopilot on {addr} (is the SITL or the vehicle running?)"))?;
-        Ok(())
-    }
-
-    /// Runs until `shutdown` resolves, logging link changes and, every
-    /// `status_every_s`, a telemetry summary.
-    pub async fn run_until(&self, shutdown: impl std::future::Future<Output = ()>, status_every_s: f64) -> anyhow::Result<()> {
-        let mut tel = self.vehicle.telemetry();
-        let mut texts = self.vehicle.status_texts();
-        let mut last_link = tel.borrow().link;
-        let period = Duration::from_secs_f64(if status_every_s > 0.0 { status_every_s } else { 3600.0 });
-        let mut tick = tokio::time::interval(period);
-        tokio::pin!(shutdown);
-        loop {
-            tokio::select! {
-                _ = &mut shutdown => return Ok(()),
-                changed = tel.changed() => {
-                    if changed.is_err() { bail!("the vehicle driver stopped"); }
-                    let link = tel.borrow().link;
-                    if link != last_link {
-                        match link {
-                            LinkState::Up => tracing::info!("autopilot link up"),
-                            LinkState::Lost => tracing::warn!("autopilot link LOST"),
-                            LinkState::Connecting => {}
-                        }
-                        last_link = link;
-                    }
-                }
-                text = texts.recv() => {
-                    if let Ok(t) = text { tracing::info!(severity = ?t.severity, "vehicle: {}", t.text); }
-                }
-                _ = tick.tick(), if status_every_s > 0.0 => {
-                    let t = self.vehicle.snapshot();
-                    tracing::info!("{}", summary(&t));
-                    for (i, a) in self.hub.addresses().iter().enumerate() {
-                        if let Some(s) = self.hub.stats(i) {
-                            tracing::debug!(link = i, %a, ?s, "link counters");
-                        }
-                    }
-                }
-            }
+        match Companion::start(config) {
+            Ok(c) => Ok(c),
+            Err(e @ RuntimeError::NoVehicle { .. }) => Err(super::BadInput(e.to_string()).into()),
+            Err(e) => Err(e.into()),
         }
-    }
-}
-
-/// One line about the vehicle's state.
-pub fn summary(t: &Telemetry) -> String {
-    let pos = t.position_m().map(|p| format!("({:.2}, {:.2}, {:.2})", p.x, p.y, p.z)).unwrap_or_else(|| "unknown".into());
-    format!(
-        "link {:?}, mode {}, {}, {:?}, position {pos} m, energy {}, valve {}",
-        t.link,
-        t.mode.unwrap_or("?"),
-        if t.armed { "armed" } else { "disarmed" },
-        t.landed,
-        t.energy.map(|e| format!("{e:.1}")).unwrap_or_else(|| "?".into()),
-        t.valve_deg.map(|v| format!("{v:.1} deg")).unwrap_or_else(|| "?".into()),
-    )
-}
-
-/// Resolves on Ctrl-C or SIGTERM.
-pub async fn interrupted() {
-    #[cfg(unix)]
-    {
-        let mut term = match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(s) => s,
-            Err(_) => {
-                let _ = tokio::signal::ctrl_c().await;
-                return;
-            }
-        };
-        tokio::select! {
-            _ = tokio::signal::ctrl_c() => {}
-            _ = term.recv() => {}
-        }
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = tokio::signal::ctrl_c().await;
     }
 }
 
@@ -237,7 +126,7 @@ async fn run_async(args: RunArgs) -> anyhow::Result<()> {
     if let Some(d) = &deck_link {
         vehicle_args.links.push(d.clone());
     }
-    let companion = Companion::start(&vehicle_args)?;
+    let companion = vehicle_args.start_companion()?;
     companion.wait_connected(args.vehicle.connect_timeout).await?;
     tracing::info!("{}", summary(&companion.vehicle.snapshot()));
     // A fixed coordination port joins the mission too: such a companion waits
@@ -253,10 +142,10 @@ async fn run_async(args: RunArgs) -> anyhow::Result<()> {
             Some(s) => {
                 tokio::select! {
                     _ = tokio::time::sleep(Duration::from_secs_f64(s)) => {}
-                    _ = interrupted() => {}
+                    _ = super::interrupted() => {}
                 }
             }
-            None => interrupted().await,
+            None => super::interrupted().await,
         }
     };
     companion.run_until(stop, args.status_every).await?;
@@ -267,7 +156,6 @@ async fn run_async(args: RunArgs) -> anyhow::Result<()> {
 
 /// The mission part of `companion run`: coordinate over the peer link, then fly.
 async fn run_mission(companion: &Companion, args: &RunArgs) -> anyhow::Result<()> {
-    use crate::mission;
     if let Some(goal) = &args.mission.goal {
         if goal != "valve" {
             return Err(super::BadInput(format!("unknown goal {goal:?}: this companion knows the `valve` mission")).into());
@@ -275,16 +163,16 @@ async fn run_mission(companion: &Companion, args: &RunArgs) -> anyhow::Result<()
     }
     let tree = mission::load_mission(args.mission.mission_file.as_deref()).map_err(|e| super::BadInput(e.to_string()))?;
     let criteria = mission::load_criteria(args.mission.criteria.as_deref()).map_err(|e| super::BadInput(e.to_string()))?;
-    let sysid = args.vehicle.sysid.unwrap_or(companion.scenario.vehicle_index(&companion.vehicle_name).unwrap_or(0) as u8 + 1);
-    let link = crate::coordination::start_link(&args.coordination, &companion.vehicle_name, sysid).await.context("starting the coordination link")?;
-    let deck = deck_source(companion, args);
+    let link = crate::coordination::start_link(&args.coordination, &companion.vehicle_name, companion.sysid).await.context("starting the coordination link")?;
+    // `--deck-from` is the last extra link (run_async appends it).
+    let deck = args.mission.deck_from.as_ref().and_then(|_| companion.deck_from(*companion.extra_links.last()?));
     let options = mission::run::MissionRunOptions {
         initiator: args.mission.goal.is_some(),
         report: args.mission.report.clone(),
         progress_json: args.mission.progress_json,
         timeout_s: args.mission.mission_timeout,
     };
-    let stop = interrupted();
+    let stop = super::interrupted();
     tokio::select! {
         r = mission::run::run_mission(companion, link, tree, criteria, deck, options) => {
             let report = r?;
@@ -296,25 +184,6 @@ async fn run_mission(companion: &Companion, args: &RunArgs) -> anyhow::Result<()
             bail!("interrupted; the vehicle holds")
         }
     }
-}
-
-/// The UGV's deck top (ENU), from the `--deck-from` link's telemetry.
-fn deck_source(companion: &Companion, args: &RunArgs) -> Option<crate::primitives::DeckSource> {
-    args.mission.deck_from.as_ref()?;
-    let link = *companion.extra_links.last()?;
-    let ugv = companion.scenario.first_of_kind(world::VehicleKind::Ugv)?.clone();
-    let index = companion.scenario.vehicle_index(&ugv.name)?;
-    let watcher = Vehicle::spawn(&companion.hub, link, CoreConfig { system_id: Some(index as u8 + 1), holonomic_ugv: true, ..CoreConfig::default() });
-    let (tx, rx) = tokio::sync::watch::channel(None);
-    let mut tel = watcher.telemetry();
-    tokio::spawn(async move {
-        let _keep = watcher;
-        while tel.changed().await.is_ok() {
-            let p = tel.borrow_and_update().position_m();
-            let _ = tx.send(p.map(|p| nalgebra::Vector3::new(p.x, p.y, p.z + ugv.deck_height_m)));
-        }
-    });
-    Some(rx)
 }
 
 /// Entry point of `companion run`.

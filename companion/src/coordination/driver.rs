@@ -15,7 +15,7 @@ use tokio::task::JoinHandle;
 
 use super::link::{LinkConfig, LinkError, LinkEvent, LinkStats, PeerId, PeerLink};
 use taems::gpgp::Envelope;
-use crate::tlog::{Direction, TlogError, TlogWriter};
+use crate::link::{Direction, TlogError, TlogWriter};
 
 /// Largest datagram read.
 const MAX_DATAGRAM: usize = 65_536;

@@ -15,7 +15,7 @@ use super::address::LinkAddress;
 use super::frame::RawFrame;
 use super::router::{LinkId, Router, Target};
 use super::transport::{LinkEvent, LinkStats, LinkStatsSnapshot, LinkTask, run_link};
-use crate::tlog::{Direction, TlogError, TlogWriter};
+use super::tlog::{Direction, TlogError, TlogWriter};
 
 const LINK_QUEUE: usize = 512;
 const SUBSCRIBER_QUEUE: usize = 2048;

@@ -96,7 +96,7 @@ pub struct TlogRecord {
     /// Microseconds since the epoch with the two link bits cleared.
     pub time_us: u64,
     pub direction: Direction,
-    pub frame: super::link::RawFrame,
+    pub frame: super::frame::RawFrame,
 }
 
 /// Reads every record of a tlog with dialect `M` (records that do not parse are skipped).
@@ -105,8 +105,8 @@ pub fn read_tlog<M: mavlink::Message>(bytes: &[u8]) -> Vec<TlogRecord> {
     let mut at = 0;
     while at + 8 < bytes.len() {
         let stamp = u64::from_be_bytes(bytes[at..at + 8].try_into().expect("8 bytes"));
-        let mut decoder = super::link::FrameDecoder::new();
-        let end = (at + 8 + super::link::MAX_FRAME_LEN).min(bytes.len());
+        let mut decoder = super::frame::FrameDecoder::new();
+        let end = (at + 8 + super::frame::MAX_FRAME_LEN).min(bytes.len());
         decoder.push(&bytes[at + 8..end]);
         match decoder.next_frame::<M>() {
             Some(frame) if decoder.stats().garbage_bytes == 0 => {

@@ -1,5 +1,6 @@
 //! Where the valve mission's motions start and end, from the scenario alone, so
-//! that every agent computes the same points without asking the others.
+//! that every agent computes the same points without asking the others; and the
+//! clearance every motion keeps.
 //!
 //! Points are the planners' reference points (local ENU): the UAV's centre, the
 //! UGV's footprint centre on the floor.
@@ -7,9 +8,19 @@
 use nalgebra::Vector3;
 use world::collision::RobotKind;
 use world::lift::{carry_point_over, first_obstacle_on_line};
-use world::{PlanError, Scenario, Vehicle, VehicleKind, World};
+use world::{PlanError, PlanOptions, Scenario, Vehicle, VehicleKind, World};
 
 use crate::primitives::LINE_UP_ABOVE_DECK_M;
+
+/// Distance the mission keeps from obstacles beyond the bodies themselves, so
+/// that the vehicles' tracking errors never touch them.
+pub const EXECUTION_CLEARANCE_M: f64 = 0.3;
+
+/// The planning options the agents use: the default (best) planner, seeded,
+/// with the mission's clearance.
+pub fn default_plan_options() -> PlanOptions {
+    PlanOptions { clearance_m: EXECUTION_CLEARANCE_M, ..PlanOptions::default() }
+}
 
 /// Height of the UAV's first climb from the ground before it moves sideways.
 pub const TAKE_OFF_HEIGHT_M: f64 = 1.0;
@@ -86,7 +97,7 @@ impl MissionGeometry {
         let uav = scenario.first_of_kind(VehicleKind::Multicopter).ok_or(GeometryError::Missing(VehicleKind::Multicopter))?.clone();
         let ugv = scenario.first_of_kind(VehicleKind::Ugv).ok_or(GeometryError::Missing(VehicleKind::Ugv))?.clone();
         let deck_offset = Vector3::new(0.0, 0.0, ugv.deck_height_m + uav.radius);
-        let lift = match first_obstacle_on_line(world, RobotKind::UgvWithRider, ugv.start, scenario.valve.ugv_goal, super::plan::EXECUTION_CLEARANCE_M + 0.1)? {
+        let lift = match first_obstacle_on_line(world, RobotKind::UgvWithRider, ugv.start, scenario.valve.ugv_goal, EXECUTION_CLEARANCE_M + 0.1)? {
             None => None,
             Some(b) => Some(Lift {
                 carry_from: carry_point_over(world, b.front_point)?,

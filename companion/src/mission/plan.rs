@@ -27,16 +27,6 @@ pub struct MissionPlan {
     pub paths: BTreeMap<String, Vec<Leg>>,
 }
 
-/// Distance the mission keeps from obstacles beyond the bodies themselves, so
-/// that the vehicles' tracking errors never touch them.
-pub const EXECUTION_CLEARANCE_M: f64 = 0.3;
-
-/// The planning options the agents use: the default (best) planner, seeded,
-/// with the mission's clearance.
-pub fn default_plan_options() -> PlanOptions {
-    PlanOptions { clearance_m: EXECUTION_CLEARANCE_M, ..PlanOptions::default() }
-}
-
 /// One evaluator per agent of `tree`, each from its vehicle of `scenario`, at its start.
 pub fn evaluators(scenario: &Scenario, tree: &Tree, options: &PlanOptions) -> Result<BTreeMap<String, Box<dyn Evaluator>>, MissionError> {
     evaluators_on(scenario, tree, options, &mission_geometry(scenario)?)
@@ -184,6 +174,7 @@ fn trim(x: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mission::geometry::default_plan_options;
     use world::scenario::Override;
 
     fn chosen(sets: &[&str]) -> (String, MissionPlan) {

@@ -17,9 +17,10 @@ use world::{VehicleKind, World};
 
 use super::behaviour::Behaviour;
 use super::execute::MethodRunner;
-use super::plan::{default_plan_options, evaluator_on};
+use super::geometry::default_plan_options;
+use super::plan::evaluator_on;
 use super::plots::{Phase, Track};
-use crate::cli::run::Companion;
+use crate::runtime::Companion;
 use crate::coordination::{AgentSession, CoordinationLink};
 use crate::primitives::DeckSource;
 

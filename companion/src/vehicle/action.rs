@@ -8,7 +8,8 @@ use super::command::{Command, CommandOutcome, Refusal};
 use super::vehicle_core::Setpoint;
 use super::error::VehicleError;
 use super::telemetry::LandedState;
-use super::{FlightStack, Vehicle};
+use super::handle::Vehicle;
+use super::stack::FlightStack;
 
 /// Arming retries: ArduPilot refuses until its EKF is ready (tens of seconds after boot).
 #[derive(Debug, Clone, Copy)]
@@ -33,13 +34,15 @@ pub struct Action<'a> {
     vehicle: &'a Vehicle,
 }
 
-impl<'a> Action<'a> {
-    pub(crate) fn new(vehicle: &'a Vehicle) -> Self {
-        Action { vehicle }
+impl Vehicle {
+    pub fn action(&self) -> Action<'_> {
+        Action { vehicle: self }
     }
+}
 
+impl<'a> Action<'a> {
     fn stack(&self) -> Result<std::sync::Arc<dyn FlightStack>, VehicleError> {
-        self.vehicle.stack().ok_or(VehicleError::NotReady(super::NotReady::NoAutopilot))
+        self.vehicle.stack().ok_or(VehicleError::NotReady(super::vehicle_core::NotReady::NoAutopilot))
     }
 
     /// Arms, retrying with back-off while the vehicle refuses; the last refusal

@@ -2,7 +2,7 @@
 
 use mavlink::dialects::ardupilotmega::MavCmd;
 
-use super::Vehicle;
+use super::handle::Vehicle;
 use super::command::Command;
 use super::error::VehicleError;
 
@@ -14,11 +14,13 @@ pub struct Gripper<'a> {
     vehicle: &'a Vehicle,
 }
 
-impl<'a> Gripper<'a> {
-    pub(crate) fn new(vehicle: &'a Vehicle) -> Self {
-        Gripper { vehicle }
+impl Vehicle {
+    pub fn gripper(&self) -> Gripper<'_> {
+        Gripper { vehicle: self }
     }
+}
 
+impl<'a> Gripper<'a> {
     pub async fn grab(&self) -> Result<(), VehicleError> {
         self.vehicle
             .command_accepted("gripper grab", Command::long(MavCmd::MAV_CMD_DO_GRIPPER, [GRIPPER_INSTANCE, GRAB, 0.0, 0.0, 0.0, 0.0, 0.0]))

@@ -2,7 +2,7 @@
 
 use nalgebra::Vector3;
 
-use super::Vehicle;
+use super::handle::Vehicle;
 use super::vehicle_core::Setpoint;
 use super::error::VehicleError;
 
@@ -11,11 +11,13 @@ pub struct Setpoints<'a> {
     vehicle: &'a Vehicle,
 }
 
-impl<'a> Setpoints<'a> {
-    pub(crate) fn new(vehicle: &'a Vehicle) -> Self {
-        Setpoints { vehicle }
+impl Vehicle {
+    pub fn setpoints(&self) -> Setpoints<'_> {
+        Setpoints { vehicle: self }
     }
+}
 
+impl<'a> Setpoints<'a> {
     /// Go to and hold `position_m` (ENU; ground vehicles ignore z).
     pub async fn position(&self, position_m: Vector3<f64>) -> Result<(), VehicleError> {
         self.vehicle.set_setpoint(Some(Setpoint::Position { position_m })).await

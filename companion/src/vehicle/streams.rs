@@ -1,6 +1,6 @@
 //! Stream-rate requests.
 
-use super::Vehicle;
+use super::handle::Vehicle;
 use super::command::CommandOutcome;
 use super::error::VehicleError;
 
@@ -8,11 +8,13 @@ pub struct Streams<'a> {
     vehicle: &'a Vehicle,
 }
 
-impl<'a> Streams<'a> {
-    pub(crate) fn new(vehicle: &'a Vehicle) -> Self {
-        Streams { vehicle }
+impl Vehicle {
+    pub fn streams(&self) -> Streams<'_> {
+        Streams { vehicle: self }
     }
+}
 
+impl<'a> Streams<'a> {
     /// MAV_CMD_SET_MESSAGE_INTERVAL: `message_id` at `hz` (0 or less stops it).
     pub async fn set_rate(&self, message_id: u32, hz: f32) -> Result<(), VehicleError> {
         match self.vehicle.message_rate(message_id, hz).await? {
