@@ -118,6 +118,43 @@ impl GeoOrigin {
     }
 }
 
+/// A vehicle's local NED frame placed in the world: an autopilot's local
+/// positions are relative to its EKF origin (where it got its first GPS fix),
+/// which stands at `origin_enu` in the scenario's ENU frame. Positions go
+/// through here; velocities only swap axes ([`ned_to_enu`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalFrame {
+    /// The EKF origin in the scenario's ENU frame, metres.
+    pub origin_enu: Vector3<f64>,
+}
+
+impl LocalFrame {
+    /// The frame whose origin is `ekf_origin` (GPS_GLOBAL_ORIGIN), in the world anchored at `world`.
+    pub fn from_geodetic(world: &GeoOrigin, ekf_origin: Geodetic) -> LocalFrame {
+        LocalFrame { origin_enu: world.geodetic_to_enu(ekf_origin) }
+    }
+
+    /// A local NED position → the scenario's ENU.
+    pub fn ned_to_world(&self, ned: Vector3<f64>) -> Vector3<f64> {
+        self.origin_enu + ned_to_enu(ned)
+    }
+
+    /// A scenario ENU position → local NED.
+    pub fn world_to_ned(&self, enu: Vector3<f64>) -> Vector3<f64> {
+        enu_to_ned(enu - self.origin_enu)
+    }
+
+    /// MAVLink's single-precision local NED `[x, y, z]` → the scenario's ENU.
+    pub fn ned_f32_to_world(&self, ned: [f32; 3]) -> Vector3<f64> {
+        self.origin_enu + ned_f32_to_enu(ned)
+    }
+
+    /// A scenario ENU position → MAVLink's single-precision local NED `[x, y, z]`.
+    pub fn world_to_ned_f32(&self, enu: Vector3<f64>) -> [f32; 3] {
+        enu_to_ned_f32(enu - self.origin_enu)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -157,5 +194,19 @@ mod tests {
         let g = o.enu_to_geodetic(p);
         assert!(g.lat_deg > o.lat_deg && g.lon_deg > o.lon_deg);
         assert!((o.geodetic_to_enu(g) - p).norm() < 1e-3);
+    }
+
+    #[test]
+    fn a_local_frame_booted_off_the_origin_places_its_positions_in_the_world() {
+        let world = GeoOrigin::default();
+        let boot = Vector3::new(3.0, 5.5, 0.0);
+        let f = LocalFrame::from_geodetic(&world, world.enu_to_geodetic(boot));
+        assert!((f.origin_enu - boot).norm() < 1e-6);
+        assert!((f.ned_to_world(Vector3::zeros()) - boot).norm() < 1e-6);
+        let p = Vector3::new(10.0, 5.5, 3.0);
+        assert!((f.ned_to_world(f.world_to_ned(p)) - p).norm() < 1e-9);
+        let ned = f.world_to_ned_f32(p);
+        assert!(ned.iter().zip([0.0, 7.0, -3.0]).all(|(a, b)| (a - b).abs() < 1e-6), "{ned:?}");
+        assert!((f.ned_f32_to_world([0.0, 7.0, -3.0]) - p).norm() < 1e-6);
     }
 }
