@@ -18,7 +18,7 @@ use nalgebra::Vector3;
 use sitl::autopilot::{Outgoing, PeerId};
 use sitl::serve::{Inbound, encode, encode_unknown_command_ack};
 use sitl::{SimOptions, Simulation};
-use world::{Scenario, VehicleKind, frame};
+use world::{Scenario, VehicleKind};
 
 /// valve_yard with `n` vehicles: its UAV and UGV repeated along the yard.
 fn scenario(n: usize) -> Scenario {
@@ -57,8 +57,9 @@ fn cmd(sim: &mut Simulation, v: usize, command: MavCmd, p1: f32, p2: f32, p7: f3
     send(sim, v, m);
 }
 
+/// A position target in the scenario's ENU, sent in the vehicle's local NED frame.
 fn goto(sim: &mut Simulation, v: usize, enu: Vector3<f64>) {
-    let [x, y, z] = frame::enu_to_ned_f32(enu);
+    let [x, y, z] = sim.autopilots[v].local_frame().world_to_ned_f32(enu);
     let m = MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
         x,
         y,
@@ -77,6 +78,11 @@ fn run(n: usize, sim_s: f64) -> (f64, u64) {
     let mut sim = Simulation::new(scenario(n), SimOptions::default());
     let kinds: Vec<VehicleKind> = sim.world.scenario.vehicles.iter().map(|v| v.kind).collect();
     let starts: Vec<Vector3<f64>> = sim.world.scenario.vehicles.iter().map(|v| v.start).collect();
+    // Wait for the GPS fix and EKF origin: arming is refused before.
+    while !sim.autopilots.iter().all(|a| a.ekf().position_ok()) {
+        sim.step();
+        while sim.poll_transmit().is_some() {}
+    }
     for v in 0..n {
         let guided = if kinds[v] == VehicleKind::Multicopter { 4.0 } else { 15.0 };
         send(&mut sim, v, MavMessage::REQUEST_DATA_STREAM(REQUEST_DATA_STREAM_DATA {
@@ -95,11 +101,12 @@ fn run(n: usize, sim_s: f64) -> (f64, u64) {
     let mut frames = 0u64;
     let mut leg = 0u64;
     let started = Instant::now();
-    let until_us = (sim_s * 1e6) as u64;
+    let booted_us = sim.now_us();
+    let until_us = booted_us + (sim_s * 1e6) as u64;
     while sim.now_us() < until_us {
         // Every 10 simulated seconds, the next leg: 2 m out along x and back.
         let l = sim.now_us() / 10_000_000;
-        if l != leg || sim.now_us() == 0 {
+        if l != leg || sim.now_us() == booted_us {
             leg = l;
             for v in 0..n {
                 let dx = if l % 2 == 1 { 0.0 } else { -1.0 };

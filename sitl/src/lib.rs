@@ -7,7 +7,9 @@
 
 pub mod physics;
 pub mod autopilot;
+pub mod boot;
 pub mod serve;
 pub mod sim;
 
+pub use boot::{BootOffset, BootTimes};
 pub use sim::{SimOptions, Simulation, Summary};

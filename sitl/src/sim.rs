@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 use world::Scenario;
 
 use crate::autopilot::{Autopilot, PeerId, Transmit};
+use crate::boot::BootTimes;
 use crate::physics::{PhysicsEvent, PhysicsOptions, World, STEP_US};
 use crate::serve::Inbound;
 
@@ -17,11 +18,13 @@ pub struct SimOptions {
     /// and rovers (ArduPilot: Copter 0 = heartbeat only, Rover about 1 Hz).
     pub copter_stream_hz: f64,
     pub rover_stream_hz: f64,
+    /// When each vehicle's GPS gets its fix, its EKF its origin, arming its estimate.
+    pub boot: BootTimes,
 }
 
 impl Default for SimOptions {
     fn default() -> Self {
-        SimOptions { seed: 0, physics: PhysicsOptions::default(), copter_stream_hz: 0.0, rover_stream_hz: 1.0 }
+        SimOptions { seed: 0, physics: PhysicsOptions::default(), copter_stream_hz: 0.0, rover_stream_hz: 1.0, boot: BootTimes::default() }
     }
 }
 
@@ -46,7 +49,7 @@ pub struct VehicleSummary {
     pub energy: f64,
     pub distance_m: f64,
     pub crashed: bool,
-    /// Local ENU metres.
+    /// The scenario's ENU metres (not the vehicle's local frame).
     pub position: [f64; 3],
 }
 
@@ -63,7 +66,9 @@ impl Simulation {
                     world::VehicleKind::Multicopter => options.copter_stream_hz,
                     world::VehicleKind::Ugv => options.rover_stream_hz,
                 };
-                Autopilot::new(i, v, options.seed, hz, &world)
+                let mut ap = Autopilot::new(i, v, options.seed, hz, &world);
+                ap.set_boot_times(options.boot);
+                ap
             })
             .collect();
         Simulation { world, autopilots }

@@ -1,14 +1,18 @@
 //! Whole-mission flows through the sans-IO core: messages in, simulated time
-//! forward, telemetry and acks out. No sockets, no sleeping.
+//! forward, telemetry and acks out. No sockets, no sleeping. Positions are in
+//! the scenario's ENU; what goes on the wire in local NED is converted
+//! through the vehicle's own local frame (NED from where it booted).
 
 use mavlink::MavHeader;
 use mavlink::MavlinkVersion;
 use mavlink::dialects::ardupilotmega::*;
 use nalgebra::Vector3;
 use sitl::autopilot::{Outgoing, PeerId};
+use sitl::boot::apply_boot_offsets;
 use sitl::serve::Inbound;
-use sitl::{SimOptions, Simulation};
-use world::{Scenario, frame};
+use sitl::{BootTimes, SimOptions, Simulation};
+use world::frame::{self, Geodetic, LocalFrame};
+use world::Scenario;
 
 const UAV: usize = 0;
 const UGV: usize = 1;
@@ -19,15 +23,23 @@ struct Harness {
     texts: Vec<String>,
     acks: Vec<(usize, u16, u8)>,
     named: Vec<(usize, String, f32)>,
+    /// Every message sent, with its vehicle, in order.
+    msgs: Vec<(usize, MavMessage)>,
 }
 
 impl Harness {
+    /// valve_yard, booted: every vehicle has its fix, origin and estimate.
     fn new() -> Harness {
-        Harness::with(Scenario::builtin())
+        let mut h = Harness::booting(Scenario::builtin(), SimOptions::default());
+        while !h.sim.autopilots.iter().all(|a| a.ekf().position_ok()) {
+            h.run_s(0.1);
+        }
+        h
     }
 
-    fn with(scenario: Scenario) -> Harness {
-        Harness { sim: Simulation::new(scenario, SimOptions::default()), texts: vec![], acks: vec![], named: vec![] }
+    /// Just switched on: no GPS fix yet.
+    fn booting(scenario: Scenario, options: SimOptions) -> Harness {
+        Harness { sim: Simulation::new(scenario, options), texts: vec![], acks: vec![], named: vec![], msgs: vec![] }
     }
 
     fn send(&mut self, vehicle: usize, msg: MavMessage) {
@@ -38,6 +50,9 @@ impl Harness {
 
     fn drain(&mut self) {
         while let Some((v, t)) = self.sim.poll_transmit() {
+            if let Outgoing::Message(m) = &t.payload {
+                self.msgs.push((v, m.clone()));
+            }
             match t.payload {
                 Outgoing::Message(MavMessage::STATUSTEXT(s)) => self.texts.push(s.text.to_str().unwrap_or("").to_string()),
                 Outgoing::Message(MavMessage::COMMAND_ACK(a)) => self.acks.push((v, a.command as u16, a.result as u8)),
@@ -100,10 +115,20 @@ impl Harness {
         self.target(vehicle, 3576, enu, Vector3::zeros());
     }
 
-    /// A GUIDED target of `type_mask` with a position and a velocity in local ENU, sent as LOCAL_NED.
+    /// The vehicle's local NED frame.
+    fn local(&self, vehicle: usize) -> LocalFrame {
+        self.sim.autopilots[vehicle].local_frame()
+    }
+
+    /// A GUIDED target of `type_mask` with a position and a velocity in the scenario's ENU,
+    /// sent as LOCAL_NED in the vehicle's frame.
     fn target(&mut self, vehicle: usize, type_mask: u16, pos_enu: Vector3<f64>, vel_enu: Vector3<f64>) {
-        let [x, y, z] = frame::enu_to_ned_f32(pos_enu);
-        let [vx, vy, vz] = frame::enu_to_ned_f32(vel_enu);
+        let ned = self.local(vehicle).world_to_ned_f32(pos_enu);
+        self.target_ned(vehicle, type_mask, ned, frame::enu_to_ned_f32(vel_enu));
+    }
+
+    /// A GUIDED target as the wire carries it: LOCAL_NED, position and velocity NED.
+    fn target_ned(&mut self, vehicle: usize, type_mask: u16, [x, y, z]: [f32; 3], [vx, vy, vz]: [f32; 3]) {
         self.send(
             vehicle,
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
@@ -142,6 +167,131 @@ impl Harness {
     fn landed_state(&self, vehicle: usize) -> MavLandedState {
         self.sim.autopilots[vehicle].landed_state
     }
+
+    /// The messages `vehicle` sent from `from` on (an index into `msgs`) that `pick` maps.
+    fn sent<T>(&self, vehicle: usize, from: usize, pick: impl Fn(&MavMessage) -> Option<T>) -> Vec<T> {
+        self.msgs[from..].iter().filter(|(v, _)| *v == vehicle).filter_map(|(_, m)| pick(m)).collect()
+    }
+
+    /// MAV_CMD_REQUEST_MESSAGE: the ack's result and what followed it.
+    fn request(&mut self, vehicle: usize, id: u32) -> (u8, Vec<MavMessage>) {
+        let from = self.msgs.len();
+        let result = self.command(vehicle, MavCmd::MAV_CMD_REQUEST_MESSAGE, [id as f32, 0., 0., 0., 0., 0., 0.]);
+        let after: Vec<MavMessage> = self.sent(vehicle, from, |m| Some(m.clone()));
+        let ack = after.iter().position(|m| matches!(m, MavMessage::COMMAND_ACK(_))).expect("an ack");
+        (result, after[ack + 1..].to_vec())
+    }
+}
+
+fn origin_of(m: &MavMessage) -> Option<GPS_GLOBAL_ORIGIN_DATA> {
+    if let MavMessage::GPS_GLOBAL_ORIGIN(o) = m { Some(o.clone()) } else { None }
+}
+
+fn home_of(m: &MavMessage) -> Option<HOME_POSITION_DATA> {
+    if let MavMessage::HOME_POSITION(p) = m { Some(p.clone()) } else { None }
+}
+
+fn local_of(m: &MavMessage) -> Option<[f32; 3]> {
+    if let MavMessage::LOCAL_POSITION_NED(p) = m { Some([p.x, p.y, p.z]) } else { None }
+}
+
+fn global_of(m: &MavMessage) -> Option<GLOBAL_POSITION_INT_DATA> {
+    if let MavMessage::GLOBAL_POSITION_INT(g) = m { Some(g.clone()) } else { None }
+}
+
+/// degE7 and mm → the scenario's ENU.
+fn place(world: &Simulation, lat: i32, lon: i32, alt_mm: i32) -> Vector3<f64> {
+    let g = Geodetic { lat_deg: lat as f64 * 1e-7, lon_deg: lon as f64 * 1e-7, alt_m: alt_mm as f64 * 1e-3 };
+    world.world.scenario.origin.geodetic_to_enu(g)
+}
+
+fn norm3(v: [f32; 3]) -> f64 {
+    Vector3::new(v[0] as f64, v[1] as f64, v[2] as f64).norm()
+}
+
+const ARM: [f32; 7] = [1.0, 0., 0., 0., 0., 0., 0.];
+
+/// The frames of a real ArduPilot: a UAV booted 20 m east of its scenario start has
+/// its EKF origin there, says so with GPS_GLOBAL_ORIGIN and HOME_POSITION, reports
+/// local (0, 0, 0) there and takes local targets in that frame; before its fix it has
+/// no position and cannot arm.
+#[test]
+fn a_vehicle_booted_with_an_offset_has_its_own_local_frame_after_its_fix() {
+    let mut scenario = Scenario::builtin();
+    apply_boot_offsets(&mut scenario, &["uav=20,0".parse().unwrap()]).unwrap();
+    let boot = Vector3::new(23.0, 5.5, 0.0);
+    let mut h = Harness::booting(scenario, SimOptions { copter_stream_hz: 10.0, ..SimOptions::default() });
+    // Before the fix (1 s): lat = lon = 0, no local position, no origin, no arming.
+    h.run_s(0.5);
+    assert!((h.pos(UAV) - boot).norm() < 1e-6, "it stands where it boots: {:?}", h.pos(UAV));
+    let globals = h.sent(UAV, 0, global_of);
+    assert!(!globals.is_empty() && globals.iter().all(|g| g.lat == 0 && g.lon == 0 && g.alt == 0), "{globals:?}");
+    assert!(h.sent(UAV, 0, local_of).is_empty(), "no LOCAL_POSITION_NED before the fix");
+    assert!(h.sent(UAV, 0, origin_of).is_empty());
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, ARM), 4);
+    assert!(h.said("Arm: Need Position Estimate"), "{:?}", h.texts);
+    let (result, after) = h.request(UAV, 49);
+    assert_eq!(result, 0);
+    assert!(after.iter().all(|m| origin_of(m).is_none()), "no origin to send yet");
+    // The fix: the origin is the boot point, and so is home; local (0, 0, 0) there.
+    let fixed = h.msgs.len();
+    h.run_s(1.0);
+    assert!(h.said("EKF3 IMU0 origin set"), "{:?}", h.texts);
+    let origins = h.sent(UAV, fixed, origin_of);
+    assert_eq!(origins.len(), 1, "{origins:?}");
+    let o = &origins[0];
+    let origin = place(&h.sim, o.latitude, o.longitude, o.altitude);
+    assert!((origin - boot).norm() < 0.05, "GPS_GLOBAL_ORIGIN at {origin:?}");
+    let f = LocalFrame::from_geodetic(&h.sim.world.scenario.origin, Geodetic { lat_deg: o.latitude as f64 * 1e-7, lon_deg: o.longitude as f64 * 1e-7, alt_m: o.altitude as f64 * 1e-3 });
+    let home = h.sent(UAV, fixed, home_of);
+    let home = home.first().expect("HOME_POSITION with the origin");
+    assert!((place(&h.sim, home.latitude, home.longitude, home.altitude) - boot).norm() < 0.05);
+    assert!(norm3([home.x, home.y, home.z]) < 0.05, "home is local (0, 0, 0): {home:?}");
+    let locals = h.sent(UAV, fixed, local_of);
+    assert!(!locals.is_empty() && locals.iter().all(|&l| norm3(l) < 0.05), "local (0, 0, 0) at boot: {locals:?}");
+    let g = h.sent(UAV, fixed, global_of).pop().unwrap();
+    assert!((place(&h.sim, g.lat, g.lon, g.alt) - boot).norm() < 0.05, "the true place: {g:?}");
+    // Asked for: ACCEPTED, then the message; home likewise. Then once more by itself.
+    let (result, after) = h.request(UAV, 49);
+    assert_eq!(result, 0);
+    assert_eq!(after.first().and_then(origin_of).map(|r| (r.latitude, r.longitude, r.altitude)), Some((o.latitude, o.longitude, o.altitude)));
+    let (result, after) = h.request(UAV, 242);
+    assert!(result == 0 && after.first().and_then(home_of).is_some(), "{after:?}");
+    let later = h.msgs.len();
+    h.run_s(3.0);
+    assert_eq!(h.sent(UAV, later, origin_of).len(), 1, "GPS_GLOBAL_ORIGIN a second time");
+    // Local targets are in the same frame: NED (2, 0, -3) is 2 m north of the boot point, 3 m up.
+    h.takeoff(3.0);
+    h.run_s(6.0);
+    h.target_ned(UAV, 3576, [2.0, 0.0, -3.0], [0.0; 3]);
+    h.run_s(8.0);
+    let want = boot + Vector3::new(0.0, 2.0, 3.0);
+    assert!((h.pos(UAV) - want).norm() < 0.3, "at {:?}, want {want:?}", h.pos(UAV));
+    assert!((f.ned_f32_to_world(h.sent(UAV, 0, local_of).pop().unwrap()) - want).norm() < 0.3);
+    let echoed = h.sent(UAV, 0, |m| if let MavMessage::POSITION_TARGET_LOCAL_NED(t) = m { Some([t.x, t.y, t.z]) } else { None });
+    assert_eq!(echoed.last(), Some(&[2.0, 0.0, -3.0]));
+    // The other vehicle keeps its own frame: the UGV reports (0, 0, 0) where it stands.
+    assert!((h.local(UGV).origin_enu - Vector3::new(3.0, 3.0, 0.0)).norm() < 1e-9);
+    assert_eq!(h.sim.summary().vehicles["uav"].position.map(|c| (c * 10.0).round() / 10.0), [23.0, 7.5, 3.0], "the summary is in scenario ENU");
+}
+
+/// --ardupilot-boot-times: a fix at 10 s, the origin at 20 s, arming at 40 s.
+#[test]
+fn ardupilot_boot_times_set_the_origin_at_twenty_seconds_and_allow_arming_at_forty() {
+    let options = SimOptions { copter_stream_hz: 2.0, boot: BootTimes::ardupilot(), ..SimOptions::default() };
+    let mut h = Harness::booting(Scenario::builtin(), options);
+    h.run_s(15.0);
+    let g = h.sent(UAV, 0, global_of).pop().unwrap();
+    assert!(g.lat != 0 && g.lon != 0, "a fix by 15 s: {g:?}");
+    assert!(h.sent(UAV, 0, local_of).is_empty() && h.sent(UAV, 0, origin_of).is_empty());
+    h.run_s(10.0);
+    assert_eq!(h.sent(UAV, 0, origin_of).len(), 1, "the origin at 20 s");
+    assert!(!h.sent(UAV, 0, local_of).is_empty());
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, ARM), 4, "not yet at 25 s");
+    h.run_s(16.0);
+    assert!(h.said("EKF3 IMU0 is using GPS"));
+    assert_eq!(h.sent(UAV, 0, origin_of).len(), 2, "once more when it can arm");
+    assert_eq!(h.command(UAV, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, ARM), 0, "armable at 41 s");
 }
 
 #[test]

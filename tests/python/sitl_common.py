@@ -4,6 +4,7 @@ itself known to the SITL (GCS heartbeat at 1 Hz) and bounded waits.
 Every wait takes a wall-clock timeout; the scripts exit non-zero with a
 "FAIL:" line when a check does not hold.
 """
+import math
 import os
 import sys
 import time
@@ -12,6 +13,9 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 mavlink = mavutil.mavlink
+
+# The valve yard's geodetic origin (world/scenarios/valve_yard.toml): lat, lon, alt.
+VALVE_YARD_ORIGIN = (45.8005, 15.9712, 120.0)
 
 
 def fail(why):
@@ -33,6 +37,9 @@ class Client:
             "udpout:127.0.0.1:%d" % port, source_system=source_system, source_component=source_component
         )
         self.last_hb = 0.0
+        # Where this vehicle's local NED frame (its EKF origin) stands in the
+        # scenario's NED frame; zero until `locate`.
+        self.origin_ned = (0.0, 0.0, 0.0)
         self.keepalive()
 
     def keepalive(self):
@@ -81,17 +88,35 @@ class Client:
     def request_streams(self, hz):
         self.m.mav.request_data_stream_send(self.sysid, 1, mavlink.MAV_DATA_STREAM_ALL, hz, 1)
 
+    def locate(self, scenario_lat_deg, scenario_lon_deg, scenario_alt_m, timeout=10.0):
+        """Asks for GPS_GLOBAL_ORIGIN (until it comes) and places this vehicle's local
+        frame in the scenario's NED frame, as a companion does: from then on goto_ned
+        and wait_position take scenario NED."""
+        deadline = time.monotonic() + timeout
+        origin = None
+        while origin is None and time.monotonic() < deadline:
+            self.m.mav.command_long_send(self.sysid, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 49, 0, 0, 0, 0, 0, 0)
+            origin = self.recv("GPS_GLOBAL_ORIGIN", 1.0)
+        check(origin is not None, "no GPS_GLOBAL_ORIGIN from system %d" % self.sysid)
+        earth_m = 6378137.0
+        north = math.radians(origin.latitude * 1e-7 - scenario_lat_deg) * earth_m
+        east = math.radians(origin.longitude * 1e-7 - scenario_lon_deg) * earth_m * math.cos(math.radians(scenario_lat_deg))
+        self.origin_ned = (north, east, scenario_alt_m - origin.altitude * 1e-3)
+
     def goto_ned(self, x, y, z):
+        """A GUIDED position target at scenario NED (x, y, z)."""
+        o = self.origin_ned
         self.m.mav.set_position_target_local_ned_send(
-            0, self.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, 3576, x, y, z, 0, 0, 0, 0, 0, 0, 0, 0
+            0, self.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, 3576, x - o[0], y - o[1], z - o[2], 0, 0, 0, 0, 0, 0, 0, 0
         )
 
     def wait_position(self, x, y, z, tol, timeout, hold_s=0.0):
-        """Waits until LOCAL_POSITION_NED is within `tol` of (x, y, z) (z ignored if None)."""
+        """Waits until the position is within `tol` of scenario NED (x, y, z) (z ignored if None)."""
+        o = self.origin_ned
 
         def near(p):
-            dz = 0.0 if z is None else p.z - z
-            return ((p.x - x) ** 2 + (p.y - y) ** 2 + dz**2) ** 0.5 < tol
+            dz = 0.0 if z is None else p.z + o[2] - z
+            return ((p.x + o[0] - x) ** 2 + (p.y + o[1] - y) ** 2 + dz**2) ** 0.5 < tol
 
         return self.recv("LOCAL_POSITION_NED", timeout, near)
 

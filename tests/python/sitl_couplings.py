@@ -1,7 +1,7 @@
 """The mission's couplings over the wire: land on the UGV, ride as it
 drives, perch, lift it over the pipeline, set down, release; then grip and
 turn the valve, with the angle reported."""
-from sitl_common import Client, args, check, mavlink, sim_timeout
+from sitl_common import VALVE_YARD_ORIGIN, Client, args, check, mavlink, sim_timeout
 
 uav_port, ugv_port, speedup = args()
 uav = Client(uav_port, 1)
@@ -10,10 +10,16 @@ check(uav.heartbeat() is not None and ugv.heartbeat() is not None, "no heartbeat
 uav.request_streams(5)
 ugv.request_streams(5)
 T = lambda s: sim_timeout(s, speedup)  # noqa: E731
+# Each vehicle's local frame starts where it booted: place both in the valve
+# yard's frame (its geodetic origin), so the points below are scenario NED.
+for c in (uav, ugv):
+    c.locate(*VALVE_YARD_ORIGIN)
 
 uav.m.mav.param_set_send(1, 1, b"DISARM_DELAY", 0, mavlink.MAV_PARAM_TYPE_INT8)
 check(uav.recv("PARAM_VALUE", 5.0, lambda p: p.param_id == "DISARM_DELAY" and p.param_value == 0), "DISARM_DELAY 0")
-g = ugv.recv("LOCAL_POSITION_NED", 10.0)
+q = ugv.recv("LOCAL_POSITION_NED", 10.0)
+check(q is not None, "no LOCAL_POSITION_NED from the UGV")
+g = type("Ned", (), {"x": q.x + ugv.origin_ned[0], "y": q.y + ugv.origin_ned[1]})
 ugv.set_mode(15)
 ugv.arm()
 uav.set_mode(4)

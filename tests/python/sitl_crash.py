@@ -1,10 +1,11 @@
 """Flying into an obstacle crashes the UAV: STATUSTEXT CRITICAL, disarmed."""
-from sitl_common import Client, args, check, mavlink, sim_timeout
+from sitl_common import VALVE_YARD_ORIGIN, Client, args, check, mavlink, sim_timeout
 
 uav_port, ugv_port, speedup = args()
 uav = Client(uav_port, 1)
 check(uav.heartbeat() is not None, "no heartbeat")
 uav.request_streams(5)
+uav.locate(*VALVE_YARD_ORIGIN)  # goto_ned below is in the yard's NED frame
 uav.set_mode(4)
 uav.arm()
 ack = uav.command(mavlink.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, 0, 0, 0, 2])

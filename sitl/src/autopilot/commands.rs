@@ -74,7 +74,7 @@ impl Autopilot {
         result
     }
 
-    fn command_result(&mut self, now_us: u64, _from: PeerId, command: MavCmd, p: [f64; 7], frame: Option<MavFrame>, world: &mut World) -> MavResult {
+    pub(super) fn command_result(&mut self, now_us: u64, _from: PeerId, command: MavCmd, p: [f64; 7], frame: Option<MavFrame>, world: &mut World) -> MavResult {
         use MavResult::*;
         let copter = self.kind == VehicleKind::Multicopter;
         match command {
@@ -144,7 +144,7 @@ impl Autopilot {
                     let g = if frame.is_some() { world::frame::Geodetic { lat_deg: p[4] * 1e-7, lon_deg: p[5] * 1e-7, alt_m: p[6] } } else { g };
                     self.home_m = world.scenario.origin.geodetic_to_enu(g);
                 }
-                let hp = telemetry::home_position(world, self.home_m, now_us);
+                let hp = telemetry::home_position(world, &self.local_frame(), self.home_m, now_us);
                 self.send(Destination::All, hp);
                 MAV_RESULT_ACCEPTED
             }
@@ -164,13 +164,19 @@ impl Autopilot {
             MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL => MAV_RESULT_ACCEPTED,
             MavCmd::MAV_CMD_REQUEST_MESSAGE => {
                 let id = p[0] as u32;
-                if id == streams::id::HEARTBEAT || id == streams::id::AUTOPILOT_VERSION || streams::Streams::is_streamable(id) {
+                if streams::is_requestable(id) {
                     MAV_RESULT_ACCEPTED
                 } else {
                     MAV_RESULT_UNSUPPORTED
                 }
             }
             MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => MAV_RESULT_ACCEPTED,
+            MavCmd::MAV_CMD_DO_REPOSITION => self.reposition(p, frame, world),
+            MavCmd::MAV_CMD_CONDITION_YAW if copter => self.condition_yaw(now_us, p),
+            MavCmd::MAV_CMD_MISSION_START => self.mission_start(p[0]),
+            MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT => {
+                if p[0] >= 0.0 && self.jump_to(p[0] as u16) { MAV_RESULT_ACCEPTED } else { MAV_RESULT_DENIED }
+            }
             _ => MAV_RESULT_UNSUPPORTED,
         }
     }
@@ -204,11 +210,39 @@ impl Autopilot {
         if z <= self.kin.pos_m.z + 0.1 {
             return self.refuse(MAV_RESULT_FAILED, "Takeoff: altitude below the vehicle");
         }
+        self.start_takeoff(z);
+        MAV_RESULT_ACCEPTED
+    }
+
+    /// Climbs from where the copter stands to `z` (GUIDED's take-off and AUTO's).
+    pub(super) fn start_takeoff(&mut self, z: f64) {
         self.hold_m = self.kin.pos_m;
         self.takeoff_z_m = Some(z);
         self.guided = GuidedTarget::Position { pos_m: nalgebra::Vector3::new(self.hold_m.x, self.hold_m.y, z), yaw_rad: None };
         self.landed_since_us = None;
         self.landed_state = MavLandedState::MAV_LANDED_STATE_TAKEOFF;
+    }
+
+    /// DO_REPOSITION: fly (drive) to x/y (degE7 in COMMAND_INT, degrees in COMMAND_LONG,
+    /// 0, 0 = here) at z (by the frame; COMMAND_LONG's is above home; 0 = the current
+    /// altitude). In GUIDED, or from any mode with param2 bit 0 (CHANGE_MODE) set.
+    fn reposition(&mut self, p: [f64; 7], frame: Option<MavFrame>, world: &World) -> MavResult {
+        use MavResult::*;
+        let (frame, lat_e7, lon_e7) = match frame {
+            Some(f) => (f, p[4], p[5]),
+            None => (MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT, p[4] * 1e7, p[5] * 1e7),
+        };
+        let Some(target) = self.global_target(frame, lat_e7, lon_e7, p[6], world) else { return MAV_RESULT_DENIED };
+        let guided = modes::guided(self.kind);
+        if self.mode != guided {
+            if p[1] as u32 & 1 == 0 {
+                return MAV_RESULT_DENIED;
+            }
+            if let Err(why) = self.set_mode(guided) {
+                return self.refuse(MAV_RESULT_FAILED, &why);
+            }
+        }
+        self.guided = GuidedTarget::Position { pos_m: target, yaw_rad: None };
         MAV_RESULT_ACCEPTED
     }
 

@@ -1,8 +1,10 @@
 //! GUIDED setpoints: SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT under
-//! ArduPilot's type_mask rules, turned into a target in local ENU.
+//! ArduPilot's type_mask rules, turned into a target in the scenario's ENU.
+//! Local positions are NED from the vehicle's EKF origin (its [`LocalFrame`]),
+//! global ones geodetic (placed by the scenario's origin).
 
 use nalgebra::Vector3;
-use world::frame::{self, GeoOrigin, Geodetic};
+use world::frame::{self, GeoOrigin, Geodetic, LocalFrame};
 use world::VehicleKind;
 
 /// type_mask bits: a set bit means "ignore this field".
@@ -46,6 +48,9 @@ pub struct Reference {
     pub pos_m: Vector3<f64>,
     pub yaw_rad: f64,
     pub home_m: Vector3<f64>,
+    /// The vehicle's local NED frame (LOCAL_NED and BODY_NED positions).
+    pub frame: LocalFrame,
+    /// The scenario's geodetic origin (global frames).
     pub origin: GeoOrigin,
 }
 
@@ -88,9 +93,9 @@ pub fn interpret(kind: VehicleKind, sp: &Setpoint, r: &Reference, now_us: u64) -
         Vector3::new(v[0] * c - v[1] * s, v[0] * s + v[1] * c, v[2])
     };
     let (pos_enu, vel_enu) = match sp.frame {
-        // LOCAL_NED: from the origin; BODY_NED: velocity along the heading.
+        // LOCAL_NED: from the EKF origin; BODY_NED: velocity along the heading.
         1 | 8 => (
-            frame::ned_to_enu(Vector3::from(sp.pos)),
+            r.frame.ned_to_world(Vector3::from(sp.pos)),
             frame::ned_to_enu(if sp.frame == 8 { rotate_body(sp.vel_ned_m_s) } else { Vector3::from(sp.vel_ned_m_s) }),
         ),
         // LOCAL_OFFSET_NED: from the vehicle; BODY_OFFSET_NED: from the vehicle, along the heading.
@@ -149,7 +154,13 @@ mod tests {
     use super::*;
 
     fn reference() -> Reference {
-        Reference { pos_m: Vector3::new(1.0, 2.0, 3.0), yaw_rad: 0.0, home_m: Vector3::zeros(), origin: GeoOrigin::default() }
+        Reference {
+            pos_m: Vector3::new(1.0, 2.0, 3.0),
+            yaw_rad: 0.0,
+            home_m: Vector3::zeros(),
+            frame: LocalFrame { origin_enu: Vector3::zeros() },
+            origin: GeoOrigin::default(),
+        }
     }
 
     fn sp(frame: u8, type_mask: u16, pos: [f64; 3], vel: [f64; 3]) -> Setpoint {
@@ -197,6 +208,16 @@ mod tests {
         assert_eq!(t, GuidedTarget::Position { pos_m: Vector3::new(4.0, 0.0, 3.0), yaw_rad: None });
         let t = interpret(k, &sp(1, 3559, [0.0; 3], [0.0, 1.0, 0.0]), &reference(), 0).unwrap();
         assert!(matches!(t, GuidedTarget::Velocity { vel_m_s, .. } if (vel_m_s - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-9));
+    }
+
+    #[test]
+    fn local_positions_are_from_the_ekf_origin_and_offsets_from_the_vehicle() {
+        let mut r = reference();
+        r.frame = LocalFrame { origin_enu: Vector3::new(20.0, 0.0, 0.0) };
+        let t = interpret(VehicleKind::Multicopter, &sp(1, 3576, [10.0, 5.0, -3.0], [0.0; 3]), &r, 0).unwrap();
+        assert_eq!(t, GuidedTarget::Position { pos_m: Vector3::new(25.0, 10.0, 3.0), yaw_rad: None });
+        let t = interpret(VehicleKind::Multicopter, &sp(7, 3576, [1.0, 0.0, 0.0], [0.0; 3]), &r, 0).unwrap();
+        assert_eq!(t, GuidedTarget::Position { pos_m: Vector3::new(1.0, 3.0, 3.0), yaw_rad: None });
     }
 
     #[test]

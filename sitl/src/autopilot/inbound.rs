@@ -23,14 +23,18 @@ const RESULT_FAILED: u8 = 4;
 #[allow(deprecated)]
 impl Autopilot {
     /// Whether a message addressed to (`system`, `component`) is for us.
+    /// As ArduPilot routes: a message for our system and a component nobody has
+    /// been heard from (so it cannot be forwarded) is handled here too.
     fn addressed_to_us(&self, system: Option<u8>, component: Option<u8>) -> bool {
         let sys_ok = system.is_none_or(|s| s == 0 || s == self.sysid);
-        let comp_ok = component.is_none_or(|c| c == 0 || c == 1);
+        let comp_ok = component.is_none_or(|c| c == 0 || c == 1 || !self.heard.contains(&(self.sysid, c)));
         sys_ok && comp_ok
     }
 
     /// One decoded frame from peer `from`.
     pub fn handle_inbound(&mut self, now_us: u64, from: PeerId, inbound: Inbound, world: &mut World) {
+        let (Inbound::UnknownCommand { header, .. } | Inbound::Message { header, .. }) = &inbound;
+        self.heard.insert((header.system_id as u8, header.component_id));
         match inbound {
             Inbound::UnknownCommand { header, command, target_system, target_component } => {
                 if self.addressed_to_us(Some(target_system), Some(target_component)) {
@@ -132,32 +136,15 @@ impl Autopilot {
                     self.send_param(Destination::All, i);
                 }
             }
-            MavMessage::MISSION_REQUEST_LIST(m) => {
-                self.send(
-                    reply,
-                    MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-                        count: 0,
-                        target_system: header.system_id as u8,
-                        target_component: header.component_id,
-                        mission_type: m.mission_type,
-                        opaque_id: 0,
-                    }),
-                );
-            }
-            MavMessage::MISSION_COUNT(m) => {
-                // No mission storage: an empty upload is fine, anything else is refused.
-                let result = if m.count == 0 { MavMissionResult::MAV_MISSION_ACCEPTED } else { MavMissionResult::MAV_MISSION_UNSUPPORTED };
-                self.mission_ack(reply, &header, result, m.mission_type);
-            }
-            MavMessage::MISSION_CLEAR_ALL(m) => {
-                self.mission_ack(reply, &header, MavMissionResult::MAV_MISSION_ACCEPTED, m.mission_type);
-            }
-            MavMessage::MISSION_REQUEST_INT(m) => {
-                self.mission_ack(reply, &header, MavMissionResult::MAV_MISSION_INVALID_SEQUENCE, m.mission_type);
-            }
-            MavMessage::MISSION_REQUEST(m) => {
-                self.mission_ack(reply, &header, MavMissionResult::MAV_MISSION_INVALID_SEQUENCE, m.mission_type);
-            }
+            m @ (MavMessage::MISSION_COUNT(_)
+            | MavMessage::MISSION_ITEM(_)
+            | MavMessage::MISSION_ITEM_INT(_)
+            | MavMessage::MISSION_REQUEST_LIST(_)
+            | MavMessage::MISSION_REQUEST(_)
+            | MavMessage::MISSION_REQUEST_INT(_)
+            | MavMessage::MISSION_CLEAR_ALL(_)
+            | MavMessage::MISSION_SET_CURRENT(_)
+            | MavMessage::MISSION_ACK(_)) => self.handle_mission_message(now_us, from, &header, m, world),
             MavMessage::FILE_TRANSFER_PROTOCOL(f) => {
                 let mut payload = [0u8; 251];
                 let seq = u16::from_le_bytes([f.payload[0], f.payload[1]]).wrapping_add(1);
@@ -195,29 +182,11 @@ impl Autopilot {
         }
     }
 
-    fn mission_ack(&mut self, to: Destination, header: &MavHeader, result: MavMissionResult, mission_type: MavMissionType) {
-        self.send(
-            to,
-            MavMessage::MISSION_ACK(MISSION_ACK_DATA {
-                target_system: header.system_id as u8,
-                target_component: header.component_id,
-                mavtype: result,
-                mission_type,
-                opaque_id: 0,
-            }),
-        );
-    }
-
     fn handle_setpoint(&mut self, now_us: u64, sp: &Setpoint, world: &World) {
         if self.mode != modes::guided(self.kind) || self.crashed {
             return;
         }
-        let r = guided::Reference {
-            pos_m: self.kin.pos_m,
-            yaw_rad: self.kin.yaw_rad,
-            home_m: self.home_m,
-            origin: world.scenario.origin,
-        };
+        let r = self.guided_reference(world);
         self.guided = match guided::interpret(self.kind, sp, &r, now_us) {
             Ok(t) => t,
             // ArduPilot stops on a setpoint it cannot follow, without a message.

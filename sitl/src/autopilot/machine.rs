@@ -8,11 +8,14 @@ use std::collections::VecDeque;
 
 use mavlink::dialects::ardupilotmega::{MavLandedState, MavMessage, MavSeverity};
 use nalgebra::Vector3;
-use rand::{RngExt, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use world::{Vehicle, VehicleKind};
 
+use super::auto_state::AutoState;
+use super::ekf::Ekf;
 use super::guided::GuidedTarget;
+use super::mission::Missions;
 use super::modes::{self, Behaviour};
 use super::params::{ParamTable, Tuning};
 use super::streams::{self, Streams};
@@ -23,7 +26,7 @@ use crate::serve::PeerId;
 
 /// RTL's legs (copter).
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum Rtl {
+pub(super) enum Rtl {
     Climb { z_m: f64 },
     Return { z_m: f64 },
     Land,
@@ -56,17 +59,24 @@ pub struct Autopilot {
     pub(super) hold_m: Vector3<f64>,
     land_xy_m: (f64, f64),
     pub(super) takeoff_z_m: Option<f64>,
-    rtl: Option<Rtl>,
+    pub(super) rtl: Option<Rtl>,
     pub(super) landed_since_us: Option<u64>,
     pub(super) kin: Kinematics,
     gripper_code: f32,
     energy: f64,
-    rng: ChaCha8Rng,
+    pub(super) rng: ChaCha8Rng,
+    /// GPS fix, EKF origin (the local frame's zero, where it booted), estimate.
+    pub(super) ekf: Ekf,
     next_heartbeat_us: u64,
     next_named_us: u64,
     last_valve_deg: f64,
     last_valve_report_us: u64,
     due: Vec<u32>,
+    /// The stored mission and its transfers; AUTO's progress through it.
+    pub(super) missions: Missions,
+    pub(super) auto: AutoState,
+    /// (system, component) of every sender seen: a message for one of them is not ours.
+    pub(super) heard: std::collections::BTreeSet<(u8, u8)>,
     pub(super) out: VecDeque<Transmit>,
 }
 
@@ -102,11 +112,15 @@ impl Autopilot {
             gripper_code: 0.0,
             energy: 0.0,
             rng: ChaCha8Rng::seed_from_u64(seed ^ (index as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15)),
+            ekf: Ekf::new(spec.start, crate::boot::BootTimes::default()),
             next_heartbeat_us: 0,
             next_named_us: 0,
             last_valve_deg: 0.0,
             last_valve_report_us: 0,
             due: Vec::new(),
+            missions: Missions::default(),
+            auto: AutoState::default(),
+            heard: Default::default(),
             out: VecDeque::new(),
         };
         if default_stream_hz > 0.0 {
@@ -123,7 +137,7 @@ impl Autopilot {
     /// The earliest simulated time at which [`Autopilot::tick`] has output to make.
     pub fn poll_timeout(&self) -> u64 {
         let s = self.streams.next_due_us().unwrap_or(u64::MAX);
-        s.min(self.next_heartbeat_us).min(self.next_named_us)
+        s.min(self.next_heartbeat_us).min(self.next_named_us).min(self.ekf.next_event_us()).min(self.missions.next_due_us().unwrap_or(u64::MAX))
     }
 
     pub fn params(&self) -> &ParamTable {
@@ -165,6 +179,7 @@ impl Autopilot {
             crashed: self.crashed,
             landed_state: self.landed_state,
             prearm_ok: self.prearm_failure().is_none(),
+            gps_fix: self.ekf.has_fix(),
         }
     }
 
@@ -172,6 +187,9 @@ impl Autopilot {
     pub fn prearm_failure(&self) -> Option<&'static str> {
         if self.crashed {
             return Some("PreArm: Vehicle crashed");
+        }
+        if !self.ekf.position_ok() {
+            return Some("Arm: Need Position Estimate");
         }
         None
     }
@@ -222,8 +240,10 @@ impl Autopilot {
             GuidedTarget::Track { pos_m, yaw_rad, set_us, .. } if timed_out(set_us) => self.guided = GuidedTarget::Position { pos_m, yaw_rad },
             _ => {}
         }
+        self.auto_tick(now_us, world);
         let demand = self.demand();
         world.set_demand(self.index, demand);
+        self.update_ekf(now_us, world);
         self.emit_due(now_us, world);
     }
 
@@ -313,6 +333,7 @@ impl Autopilot {
                     Behaviour::Hold | Behaviour::Stop => hold,
                     Behaviour::Land => self.descend(self.land_xy_m),
                     Behaviour::ReturnHome => self.rtl_motion(),
+                    Behaviour::Auto => self.auto_motion(),
                 };
                 self.limits(motion)
             }
@@ -322,20 +343,21 @@ impl Autopilot {
                     Behaviour::Hold => hold,
                     Behaviour::ReturnHome => Motion::Position { pos_m: self.home_m, yaw: YawDemand::Hold },
                     Behaviour::Stop | Behaviour::Land => Motion::Idle,
+                    Behaviour::Auto => self.auto_motion(),
                 };
                 self.limits(motion)
             }
         }
     }
 
-    fn descend(&self, (x_m, y_m): (f64, f64)) -> Motion {
+    pub(super) fn descend(&self, (x_m, y_m): (f64, f64)) -> Motion {
         // ArduPilot descends at WPNAV_SPEED_DN above 10 m, then LAND_SPEED.
         let height = self.kin.pos_m.z - self.home_m.z;
         let speed_m_s = if height > 10.0 { self.tuning.descent_m_s } else { self.tuning.land_speed_m_s };
         Motion::Descend { x_m, y_m, speed_m_s }
     }
 
-    fn rtl_motion(&mut self) -> Motion {
+    pub(super) fn rtl_motion(&mut self) -> Motion {
         let p = self.kin.pos_m;
         let to_home = Vector3::new(self.home_m.x - p.x, self.home_m.y - p.y, 0.0).norm();
         let rtl = self.rtl.get_or_insert(Rtl::Climb { z_m: (self.home_m.z + self.tuning.rtl_alt_m).max(p.z) });
@@ -364,6 +386,7 @@ impl Autopilot {
         if mode == self.mode {
             return Ok(());
         }
+        self.auto_on_mode_change(mode)?;
         let p = self.kin.pos_m;
         self.mode = mode;
         self.hold_m = p;
@@ -433,6 +456,11 @@ impl Autopilot {
             if let Some(m) = self.build(msg, now_us, world) {
                 self.send(Destination::All, m);
             }
+            // MISSION_CURRENT is in SYS_STATUS's group (EXTENDED_STATUS), as in ArduPilot.
+            if msg == streams::id::SYS_STATUS {
+                let m = self.mission_current_message();
+                self.send(Destination::All, m);
+            }
         }
         self.due = due;
     }
@@ -451,20 +479,12 @@ impl Autopilot {
             id::HEARTBEAT => telemetry::heartbeat(&self.status()),
             id::SYS_STATUS => telemetry::sys_status(&self.status()),
             id::SYSTEM_TIME => telemetry::system_time(now_us),
-            id::GPS_RAW_INT => {
-                let noise = Vector3::new(self.rng.random_range(-0.02..0.02), self.rng.random_range(-0.02..0.02), self.rng.random_range(-0.03..0.03));
-                telemetry::gps_raw(k, world, noise, now_us)
-            }
             id::ATTITUDE => telemetry::attitude(k, now_us),
-            id::LOCAL_POSITION_NED => telemetry::local_position(k, now_us),
-            id::GLOBAL_POSITION_INT => telemetry::global_position(k, world, self.home_m, now_us),
             id::VFR_HUD => telemetry::vfr_hud(k, world),
-            id::POSITION_TARGET_LOCAL_NED => telemetry::position_target(&self.guided, now_us),
             id::BATTERY_STATUS => telemetry::battery(self.energy),
-            id::HOME_POSITION => telemetry::home_position(world, self.home_m, now_us),
             id::EXTENDED_SYS_STATE => telemetry::extended_sys_state(&self.status()),
             id::AUTOPILOT_VERSION => telemetry::autopilot_version(self.sysid),
-            _ => return None,
+            _ => return self.navigation_message(msg, now_us, world),
         })
     }
 

@@ -9,10 +9,15 @@
 //! This file only declares the parts and re-exports; the [`Autopilot`] itself
 //! is in `machine`, what it sends in `transmit`.
 
+mod auto;
+mod auto_state;
 mod commands;
+pub mod ekf;
 pub mod guided;
 mod inbound;
 mod machine;
+mod navigation;
+pub mod mission;
 pub mod modes;
 pub mod params;
 pub mod streams;

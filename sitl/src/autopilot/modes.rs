@@ -43,6 +43,8 @@ pub enum Behaviour {
     ReturnHome,
     /// Rover: stop and stay stopped.
     Stop,
+    /// Fly (drive) the stored mission (`auto`).
+    Auto,
 }
 
 /// The behaviour of a mode, or `None` if this emulator does not offer it.
@@ -55,6 +57,7 @@ pub fn behaviour(kind: VehicleKind, mode: u32) -> Option<Behaviour> {
             }
             copter::LAND => Some(Behaviour::Land),
             copter::RTL => Some(Behaviour::ReturnHome),
+            copter::AUTO => Some(Behaviour::Auto),
             _ => None,
         },
         VehicleKind::Ugv => match mode {
@@ -62,6 +65,7 @@ pub fn behaviour(kind: VehicleKind, mode: u32) -> Option<Behaviour> {
             rover::MANUAL | rover::ACRO | rover::HOLD => Some(Behaviour::Stop),
             rover::LOITER => Some(Behaviour::Hold),
             rover::RTL | rover::SMART_RTL => Some(Behaviour::ReturnHome),
+            rover::AUTO => Some(Behaviour::Auto),
             _ => None,
         },
     }
@@ -72,6 +76,14 @@ pub fn boot_mode(kind: VehicleKind) -> u32 {
     match kind {
         VehicleKind::Multicopter => copter::STABILIZE,
         VehicleKind::Ugv => rover::MANUAL,
+    }
+}
+
+/// The AUTO mode number of a vehicle kind.
+pub fn auto(kind: VehicleKind) -> u32 {
+    match kind {
+        VehicleKind::Multicopter => copter::AUTO,
+        VehicleKind::Ugv => rover::AUTO,
     }
 }
 
@@ -118,6 +130,7 @@ pub fn name(kind: VehicleKind, mode: u32) -> &'static str {
         (VehicleKind::Ugv, rover::ACRO) => "ACRO",
         (VehicleKind::Ugv, rover::HOLD) => "HOLD",
         (VehicleKind::Ugv, rover::LOITER) => "LOITER",
+        (VehicleKind::Ugv, rover::AUTO) => "AUTO",
         (VehicleKind::Ugv, rover::RTL) => "RTL",
         (VehicleKind::Ugv, rover::SMART_RTL) => "SMART_RTL",
         (VehicleKind::Ugv, rover::GUIDED) => "GUIDED",

@@ -9,6 +9,7 @@ pub mod id {
     pub const SYSTEM_TIME: u32 = 2;
     pub const GPS_RAW_INT: u32 = 24;
     pub const ATTITUDE: u32 = 30;
+    pub const GPS_GLOBAL_ORIGIN: u32 = 49;
     pub const LOCAL_POSITION_NED: u32 = 32;
     pub const GLOBAL_POSITION_INT: u32 = 33;
     pub const VFR_HUD: u32 = 74;
@@ -33,6 +34,12 @@ pub const STREAMABLE: &[u32] = &[
     id::HOME_POSITION,
     id::EXTENDED_SYS_STATE,
 ];
+
+/// Messages MAV_CMD_REQUEST_MESSAGE sends once: the streamable ones and a few
+/// sent only on events (GPS_GLOBAL_ORIGIN once the EKF origin is set).
+pub fn is_requestable(msg: u32) -> bool {
+    matches!(msg, id::HEARTBEAT | id::AUTOPILOT_VERSION | id::GPS_GLOBAL_ORIGIN) || Streams::is_streamable(msg)
+}
 
 /// MAV_DATA_STREAM groups (ArduPilot's assignment of messages to them).
 pub fn group(stream_id: u8) -> &'static [u32] {

@@ -1,10 +1,12 @@
 //! Building the telemetry messages from the world, in MAVLink's frames and
 //! units (NED, degE7, mm, cm/s, cdeg). Every ENU→NED step goes through
-//! `world::frame`.
+//! `world::frame`: local positions through the vehicle's [`LocalFrame`] (NED
+//! from its EKF origin, where it booted), geodetic ones from the scenario's
+//! origin (the true place).
 
 use mavlink::dialects::ardupilotmega::*;
 use nalgebra::Vector3;
-use world::frame;
+use world::frame::{self, LocalFrame};
 use world::VehicleKind;
 
 use super::guided::GuidedTarget;
@@ -29,6 +31,8 @@ pub struct VehicleStatus {
     pub landed_state: MavLandedState,
     /// Whether the pre-arm checks pass.
     pub prearm_ok: bool,
+    /// Whether the GPS has a fix (SYS_STATUS's GPS health bit).
+    pub gps_fix: bool,
 }
 
 impl VehicleStatus {
@@ -98,6 +102,9 @@ pub fn sys_status(status: &VehicleStatus) -> MavMessage {
         | S::MAV_SYS_STATUS_AHRS
         | S::MAV_SYS_STATUS_SENSOR_BATTERY;
     let mut health = present;
+    if !status.gps_fix {
+        health.remove(S::MAV_SYS_STATUS_SENSOR_GPS);
+    }
     if status.prearm_ok {
         health |= S::MAV_SYS_STATUS_PREARM_CHECK;
     }
@@ -127,21 +134,23 @@ pub fn attitude(k: &Kinematics, now_us: u64) -> MavMessage {
     })
 }
 
-pub fn local_position(k: &Kinematics, now_us: u64) -> MavMessage {
-    let [x, y, z] = frame::enu_to_ned_f32(k.pos_m);
+/// LOCAL_POSITION_NED: NED from the vehicle's EKF origin.
+pub fn local_position(k: &Kinematics, local: &LocalFrame, now_us: u64) -> MavMessage {
+    let [x, y, z] = local.world_to_ned_f32(k.pos_m);
     let [vx, vy, vz] = frame::enu_to_ned_f32(k.vel_m_s);
     MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA { time_boot_ms: time_boot_ms(now_us), x, y, z, vx, vy, vz })
 }
 
 /// POSITION_TARGET_LOCAL_NED: the active GUIDED target, with the type_mask of
-/// what it sets (position 3576, position and velocity 3520, velocity 3527).
-pub fn position_target(target: &GuidedTarget, now_us: u64) -> MavMessage {
+/// what it sets (position 3576, position and velocity 3520, velocity 3527),
+/// positions in the vehicle's local frame.
+pub fn position_target(target: &GuidedTarget, local: &LocalFrame, now_us: u64) -> MavMessage {
     let (pos, vel, mask) = match *target {
-        GuidedTarget::Hold { pos_m, .. } | GuidedTarget::Position { pos_m, .. } => (pos_m, Vector3::zeros(), 3576u16),
-        GuidedTarget::Track { pos_m, vel_m_s, .. } => (pos_m, vel_m_s, 3520u16),
-        GuidedTarget::Velocity { vel_m_s, .. } => (Vector3::zeros(), vel_m_s, 3527u16),
+        GuidedTarget::Hold { pos_m, .. } | GuidedTarget::Position { pos_m, .. } => (Some(pos_m), Vector3::zeros(), 3576u16),
+        GuidedTarget::Track { pos_m, vel_m_s, .. } => (Some(pos_m), vel_m_s, 3520u16),
+        GuidedTarget::Velocity { vel_m_s, .. } => (None, vel_m_s, 3527u16),
     };
-    let [x, y, z] = frame::enu_to_ned_f32(pos);
+    let [x, y, z] = pos.map_or([0.0; 3], |p| local.world_to_ned_f32(p));
     let [vx, vy, vz] = frame::enu_to_ned_f32(vel);
     MavMessage::POSITION_TARGET_LOCAL_NED(POSITION_TARGET_LOCAL_NED_DATA {
         time_boot_ms: time_boot_ms(now_us),
@@ -157,15 +166,34 @@ pub fn position_target(target: &GuidedTarget, now_us: u64) -> MavMessage {
     })
 }
 
-pub fn global_position(k: &Kinematics, world: &World, home_m: Vector3<f64>, now_us: u64) -> MavMessage {
+/// Degrees → MAVLink's degE7.
+fn deg_e7(deg: f64) -> i32 {
+    (deg * 1e7).round() as i32
+}
+
+/// Metres → millimetres.
+fn mm(m: f64) -> i32 {
+    (m * 1000.0).round() as i32
+}
+
+/// GLOBAL_POSITION_INT: where the vehicle truly is (from the scenario's
+/// origin). Without a GPS fix ArduPilot sends it all zeros but the heading.
+pub fn global_position(k: &Kinematics, world: &World, home_m: Vector3<f64>, fix: bool, now_us: u64) -> MavMessage {
+    if !fix {
+        return MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+            time_boot_ms: time_boot_ms(now_us),
+            hdg: heading_cdeg(k.yaw_rad),
+            ..Default::default()
+        });
+    }
     let g = world.scenario.origin.enu_to_geodetic(k.pos_m);
     let v = frame::enu_to_ned(k.vel_m_s);
     MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
         time_boot_ms: time_boot_ms(now_us),
-        lat: (g.lat_deg * 1e7).round() as i32,
-        lon: (g.lon_deg * 1e7).round() as i32,
-        alt: (g.alt_m * 1000.0).round() as i32,
-        relative_alt: ((k.pos_m.z - home_m.z) * 1000.0).round() as i32,
+        lat: deg_e7(g.lat_deg),
+        lon: deg_e7(g.lon_deg),
+        alt: mm(g.alt_m),
+        relative_alt: mm(k.pos_m.z - home_m.z),
         vx: (v.x * 100.0).round() as i16,
         vy: (v.y * 100.0).round() as i16,
         vz: (v.z * 100.0).round() as i16,
@@ -173,23 +201,33 @@ pub fn global_position(k: &Kinematics, world: &World, home_m: Vector3<f64>, now_
     })
 }
 
-/// GPS_RAW_INT with a little seeded receiver noise on the position.
-pub fn gps_raw(k: &Kinematics, world: &World, noise_m: Vector3<f64>, now_us: u64) -> MavMessage {
+/// GPS_RAW_INT with a little seeded receiver noise on the position; before
+/// the fix NO_FIX with no position.
+pub fn gps_raw(k: &Kinematics, world: &World, noise_m: Vector3<f64>, fix: bool, now_us: u64) -> MavMessage {
+    if !fix {
+        return MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+            time_usec: now_us,
+            eph: u16::MAX,
+            epv: u16::MAX,
+            fix_type: GpsFixType::GPS_FIX_TYPE_NO_FIX,
+            ..Default::default()
+        });
+    }
     let g = world.scenario.origin.enu_to_geodetic(k.pos_m + noise_m);
     let ground_speed = k.vel_m_s.xy().norm();
     let cog = if ground_speed > 0.2 { heading_cdeg(k.vel_m_s.y.atan2(k.vel_m_s.x)) } else { 0 };
     MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
         time_usec: now_us,
-        lat: (g.lat_deg * 1e7).round() as i32,
-        lon: (g.lon_deg * 1e7).round() as i32,
-        alt: (g.alt_m * 1000.0).round() as i32,
+        lat: deg_e7(g.lat_deg),
+        lon: deg_e7(g.lon_deg),
+        alt: mm(g.alt_m),
         eph: 70,
         epv: 110,
         vel: (ground_speed * 100.0).round() as u16,
         cog,
         fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
         satellites_visible: 14,
-        alt_ellipsoid: (g.alt_m * 1000.0).round() as i32,
+        alt_ellipsoid: mm(g.alt_m),
         h_acc: 300,
         v_acc: 500,
         vel_acc: 100,
@@ -236,13 +274,15 @@ pub fn battery(energy: f64) -> MavMessage {
     })
 }
 
-pub fn home_position(world: &World, home_m: Vector3<f64>, now_us: u64) -> MavMessage {
+/// HOME_POSITION: home's place (from the scenario's origin) and its local NED
+/// position in the vehicle's frame.
+pub fn home_position(world: &World, local: &LocalFrame, home_m: Vector3<f64>, now_us: u64) -> MavMessage {
     let g = world.scenario.origin.enu_to_geodetic(home_m);
-    let [x, y, z] = frame::enu_to_ned_f32(home_m);
+    let [x, y, z] = local.world_to_ned_f32(home_m);
     MavMessage::HOME_POSITION(HOME_POSITION_DATA {
-        latitude: (g.lat_deg * 1e7).round() as i32,
-        longitude: (g.lon_deg * 1e7).round() as i32,
-        altitude: (g.alt_m * 1000.0).round() as i32,
+        latitude: deg_e7(g.lat_deg),
+        longitude: deg_e7(g.lon_deg),
+        altitude: mm(g.alt_m),
         x,
         y,
         z,
@@ -252,6 +292,12 @@ pub fn home_position(world: &World, home_m: Vector3<f64>, now_us: u64) -> MavMes
         approach_z: 0.0,
         time_usec: now_us,
     })
+}
+
+/// GPS_GLOBAL_ORIGIN: where the vehicle's local frame has its zero.
+pub fn gps_global_origin(world: &World, local: &LocalFrame, now_us: u64) -> MavMessage {
+    let g = world.scenario.origin.enu_to_geodetic(local.origin_enu);
+    MavMessage::GPS_GLOBAL_ORIGIN(GPS_GLOBAL_ORIGIN_DATA { latitude: deg_e7(g.lat_deg), longitude: deg_e7(g.lon_deg), altitude: mm(g.alt_m), time_usec: now_us })
 }
 
 pub fn system_time(now_us: u64) -> MavMessage {

@@ -19,7 +19,8 @@ use net::NetEvent;
 use sitl::autopilot::{Destination, Outgoing};
 use sitl::physics::{PhysicsOptions, STEP_US};
 use sitl::serve::{FrameDecoder, PeerAddr, PeerTable, encode, encode_unknown_command_ack};
-use sitl::{SimOptions, Simulation};
+use sitl::boot::{BootError, apply_boot_offsets};
+use sitl::{BootOffset, BootTimes, SimOptions, Simulation};
 use world::scenario::Override;
 use world::Scenario;
 
@@ -35,10 +36,28 @@ ones are forgotten after --peer-timeout. It speaks like ArduPilot Copter (QUADRO
 Rover (GROUND_ROVER): custom modes by ArduPilot number, arming with pre-arm checks and force
 (param2 21196), GUIDED setpoints with ArduPilot's type_mask rules (3 s velocity timeout),
 COMMAND_ACK for every command (UNSUPPORTED when unknown), streams via REQUEST_DATA_STREAM /
-SET_MESSAGE_INTERVAL, parameters, an FTP NAK, empty missions, TIMESYNC, STATUSTEXT.
+SET_MESSAGE_INTERVAL, parameters, an FTP NAK, TIMESYNC, STATUSTEXT; the mission protocol (seq 0 =
+home; no fence or rally) and AUTO (Copter 3, Rover 10), MISSION_START, DO_REPOSITION, CONDITION_YAW.
 
-Frames: LOCAL_POSITION_NED is NED from the scenario's ENU origin; GLOBAL_POSITION_INT from
-the scenario's geodetic origin. All timestamps are simulated time.
+Frames, as a real ArduPilot's: each vehicle's EKF origin is where it boots (its scenario
+start, moved by --boot-offset), not the scenario's origin. LOCAL_POSITION_NED, the local
+frames of SET_POSITION_TARGET_LOCAL_NED (LOCAL_NED and BODY_NED from the EKF origin,
+LOCAL_OFFSET_NED and BODY_OFFSET_NED from the vehicle) and POSITION_TARGET_LOCAL_NED are NED
+from that origin, so a vehicle reports (0, 0, 0) where it boots and two vehicles have two
+local frames. GLOBAL_POSITION_INT, GPS_RAW_INT, HOME_POSITION's lat/lon and
+SET_POSITION_TARGET_GLOBAL_INT are geodetic: the true place, from the scenario's origin.
+GPS_GLOBAL_ORIGIN (49) gives the EKF origin: sent when it is set, once more 3 s later (or
+when arming becomes possible, if later), and on MAV_CMD_REQUEST_MESSAGE param1=49 (ACCEPTED,
+then the message; nothing while the origin is not set). HOME_POSITION is the boot point until
+arming moves it (sent with the origin, on arming, on request and in the EXTRA3 stream).
+
+Boot: no GPS fix at first. Until the fix (--fix-delay, default 1 s simulated) GLOBAL_POSITION_INT
+streams with lat = lon = alt = 0 and GPS_RAW_INT with fix_type 1 (NO_FIX); until the EKF
+origin is set there is no LOCAL_POSITION_NED; until the estimate is good, arming fails
+(FAILED, STATUSTEXT \"Arm: Need Position Estimate\"; a pre-arm check, skipped by force or
+ARMING_CHECK=0). STATUSTEXT \"EKF3 IMU0 origin set\", then \"EKF3 IMU0 is using GPS\".
+With the default all three come together; --ardupilot-boot-times imitates ArduPilot's SITL:
+fix at 10 s, origin at 20 s, arming possible at 40 s. All timestamps are simulated time.
 
 Mission extensions (on top of ArduPilot):
   * Holonomic UGV: SET_POSITION_TARGET_LOCAL_NED in GUIDED (Rover mode 15) takes full vx/vy
@@ -80,7 +99,8 @@ Examples:
   sitl                                   # valve_yard in real time: uav on 5760, ugv on 5770
   sitl --speedup 10 --out 127.0.0.1:14550
   mavproxy.py --master tcp:127.0.0.1:5760
-  sitl --scenario my_yard.toml --set uav.energy_per_m_carrying=20 --lockstep --summary run.json";
+  sitl --scenario my_yard.toml --set uav.energy_per_m_carrying=20 --lockstep --summary run.json
+  sitl --boot-offset uav=20,0 --ardupilot-boot-times   # the UAV boots 20 m east, slowly";
 
 #[derive(Debug, Parser)]
 #[command(name = "sitl", version, about = ABOUT, long_about = LONG_ABOUT)]
@@ -122,6 +142,26 @@ struct Cli {
     /// Stop after this many simulated seconds.
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
+    /// Boot vehicle NAME DX m east and DY m north of its scenario start (repeatable): it stands
+    /// there and its EKF origin, the zero of its LOCAL_POSITION_NED, is there.
+    #[arg(long = "boot-offset", value_name = "NAME=DX,DY")]
+    boot_offset: Vec<BootOffset>,
+    /// Simulated seconds from boot to the GPS fix, the EKF origin and a position estimate
+    /// good enough to arm.
+    #[arg(long, value_name = "S", default_value_t = BootTimes::DEFAULT_FIX_DELAY_S, value_parser = seconds, conflicts_with = "ardupilot_boot_times")]
+    fix_delay: f64,
+    /// Boot as slowly as ArduPilot's SITL: GPS fix at 10 s, EKF origin at 20 s, arming possible
+    /// at 40 s (simulated).
+    #[arg(long)]
+    ardupilot_boot_times: bool,
+}
+
+/// A non-negative, finite number of seconds.
+fn seconds(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v >= 0.0 && v.is_finite() => Ok(v),
+        _ => Err("expected a non-negative number of seconds".into()),
+    }
 }
 
 fn main() {
@@ -140,7 +180,7 @@ fn main() {
     if let Err(e) = rt.block_on(run(cli)) {
         eprintln!("sitl: {e:#}");
         // A bad scenario file or --set is the user's input: 2, as for bad flags.
-        let bad_input = e.chain().any(|c| c.is::<world::ScenarioError>());
+        let bad_input = e.chain().any(|c| c.is::<world::ScenarioError>() || c.is::<BootError>());
         std::process::exit(if bad_input { 2 } else { 1 });
     }
 }
@@ -171,14 +211,17 @@ async fn run(cli: Cli) -> Result<()> {
     if !(cli.peer_timeout > 0.0 && cli.peer_timeout.is_finite()) {
         bail!("--peer-timeout must be positive");
     }
-    let scenario = Scenario::load_or_builtin(cli.scenario.as_deref(), &cli.set).context("loading the scenario")?;
+    let mut scenario = Scenario::load_or_builtin(cli.scenario.as_deref(), &cli.set).context("loading the scenario")?;
+    apply_boot_offsets(&mut scenario, &cli.boot_offset)?;
     let n = scenario.vehicles.len();
     let last_port = cli.base_port as usize + 10 * n.saturating_sub(1);
     if last_port > u16::MAX as usize {
         bail!("--base-port {} leaves no room for {n} vehicles", cli.base_port);
     }
     let outs = resolve_outs(&cli.out)?;
-    let mut options = SimOptions { seed: cli.seed, physics: PhysicsOptions { hover_energy_per_s: cli.hover_energy_per_s }, ..SimOptions::default() };
+    let boot = if cli.ardupilot_boot_times { BootTimes::ardupilot() } else { BootTimes::after(cli.fix_delay) };
+    let mut options =
+        SimOptions { seed: cli.seed, physics: PhysicsOptions { hover_energy_per_s: cli.hover_energy_per_s }, boot, ..SimOptions::default() };
     if let Some(hz) = cli.stream_rate {
         options.copter_stream_hz = hz;
         options.rover_stream_hz = hz;
@@ -205,6 +248,16 @@ async fn run(cli: Cli) -> Result<()> {
         let v = &sim.world.scenario.vehicles[i];
         println!("sitl: {} ({}): system {} component 1: udp {} tcp {}", v.name, v.kind, i + 1, l.sockets.udp_addr, l.sockets.tcp_addr);
     }
+    for o in &cli.boot_offset {
+        if let Some(v) = sim.world.scenario.vehicle(&o.vehicle) {
+            let p = v.start;
+            println!("sitl: {} boots {} m east, {} m north of its scenario start, at ({}, {}, {})", v.name, o.east_m, o.north_m, p.x, p.y, p.z);
+        }
+    }
+    println!(
+        "sitl: boot: GPS fix at {} s, EKF origin at {} s, arming possible at {} s (simulated)",
+        boot.fix_s, boot.origin_s, boot.armable_s
+    );
     for o in &outs {
         println!("sitl: pushing every vehicle to udp {o}");
     }
