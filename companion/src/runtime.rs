@@ -47,6 +47,19 @@ pub enum RuntimeError {
     Links(#[source] HubError),
     #[error("no autopilot on {address} (is the SITL or the vehicle running?)")]
     NoAutopilot { address: String, #[source] source: VehicleError },
+    #[error("{vehicle} reports no position within {after_s:.0} s: {why}")]
+    NoPosition { vehicle: String, after_s: f64, why: &'static str },
+    #[error(
+        "{vehicle} stands at {} but the scenario starts it at {} (scenario coordinates): {distance_m:.2} m apart, \
+         more than the {max_m:.2} m allowed (--max-start-error); check the scenario, where the vehicle is, and its EKF origin",
+        fmt_point(*at), fmt_point(*start)
+    )]
+    FarFromStart { vehicle: String, at: Vector3<f64>, start: Vector3<f64>, distance_m: f64, max_m: f64 },
+}
+
+/// A point as `(x, y, z)` in metres, two decimals.
+pub fn fmt_point(p: Vector3<f64>) -> String {
+    format!("({:.2}, {:.2}, {:.2})", p.x, p.y, p.z)
 }
 
 /// A running companion: the scenario, the links and the vehicle.
@@ -84,6 +97,7 @@ impl Companion {
         let sysid = sysid.unwrap_or(index as u8 + 1);
         let core = CoreConfig {
             system_id: Some(sysid),
+            world_origin: scenario.origin,
             // Our SITL's UGV is holonomic (an extension of ArduPilot Rover).
             holonomic_ugv: kind == VehicleKind::Ugv,
             ..CoreConfig::default()
@@ -103,11 +117,54 @@ impl Companion {
         }
     }
 
+    /// Waits (up to `timeout_s`) for the vehicle's position in the scenario's frame,
+    /// which needs its EKF origin, then checks it against the vehicle's scenario start:
+    /// farther than `max_error_m` is an error naming both. Returns the position.
+    pub async fn check_start_position(&self, timeout_s: f64, max_error_m: f64) -> Result<Vector3<f64>, RuntimeError> {
+        let vehicle = self.vehicle_name.clone();
+        let t = match self.vehicle.wait_for("the vehicle's position", Duration::from_secs_f64(timeout_s), |t| t.local.is_some()).await {
+            Ok(t) => t,
+            Err(source @ (VehicleError::LinkLost | VehicleError::Closed)) => {
+                let address = self.hub.addresses()[self.vehicle_link].to_string();
+                return Err(RuntimeError::NoAutopilot { address, source });
+            }
+            Err(_) => {
+                let t = self.vehicle.snapshot();
+                let why = match (t.local_ned.is_some(), t.frame.is_some()) {
+                    (true, false) => "it sends local positions but not its EKF origin (GPS_GLOBAL_ORIGIN), so where they start is unknown",
+                    (false, true) => "it told its EKF origin but sends no LOCAL_POSITION_NED",
+                    _ => "no LOCAL_POSITION_NED and no EKF origin (GPS_GLOBAL_ORIGIN) yet: has it a GPS fix?",
+                };
+                return Err(RuntimeError::NoPosition { vehicle, after_s: timeout_s, why });
+            }
+        };
+        let at = t.position_m().unwrap_or_default();
+        let start = self.scenario.vehicle(&self.vehicle_name).map(|v| v.start).unwrap_or_default();
+        let distance_m = (at - start).norm();
+        if distance_m > max_error_m || !distance_m.is_finite() {
+            return Err(RuntimeError::FarFromStart { vehicle, at, start, distance_m, max_m: max_error_m });
+        }
+        let origin = t.frame.map(|f| fmt_point(f.origin_enu)).unwrap_or_default();
+        tracing::info!(
+            distance_m,
+            "{vehicle} stands at {} in scenario coordinates ({distance_m:.2} m from its start {}; its EKF origin is at {origin})",
+            fmt_point(at),
+            fmt_point(start)
+        );
+        Ok(at)
+    }
+
     /// The UGV's deck top (ENU), read from the telemetry of the UGV's autopilot on `link`.
     pub fn deck_from(&self, link: LinkId) -> Option<DeckSource> {
         let ugv = self.scenario.first_of_kind(VehicleKind::Ugv)?.clone();
         let index = self.scenario.vehicle_index(&ugv.name)?;
-        let watcher = Vehicle::spawn(&self.hub, link, CoreConfig { system_id: Some(index as u8 + 1), holonomic_ugv: true, ..CoreConfig::default() });
+        let core = CoreConfig {
+            system_id: Some(index as u8 + 1),
+            holonomic_ugv: true,
+            world_origin: self.scenario.origin,
+            ..CoreConfig::default()
+        };
+        let watcher = Vehicle::spawn(&self.hub, link, core);
         let (tx, rx) = tokio::sync::watch::channel(None);
         let mut tel = watcher.telemetry();
         tokio::spawn(async move {
@@ -162,7 +219,7 @@ impl Companion {
 
 /// One line about the vehicle's state.
 pub fn summary(t: &Telemetry) -> String {
-    let pos = t.position_m().map(|p| format!("({:.2}, {:.2}, {:.2})", p.x, p.y, p.z)).unwrap_or_else(|| "unknown".into());
+    let pos = t.position_m().map(fmt_point).unwrap_or_else(|| "unknown".into());
     format!(
         "link {:?}, mode {}, {}, {:?}, position {pos} m, energy {}, valve {}",
         t.link,

@@ -89,6 +89,16 @@ async fn telemetry_in_to_setpoint_out_latency_on_loopback() {
     };
     send(autopilot_heartbeat()).await;
     vehicle.wait_for("link", Duration::from_secs(5), |t| t.link == LinkState::Up).await.unwrap();
+    // The EKF origin at the scenario's origin: local positions are scenario positions.
+    let o = world::frame::GeoOrigin::default();
+    let origin = apm::GPS_GLOBAL_ORIGIN_DATA {
+        latitude: (o.lat_deg * 1e7).round() as i32,
+        longitude: (o.lon_deg * 1e7).round() as i32,
+        altitude: (o.alt_m * 1000.0).round() as i32,
+        time_usec: 0,
+    };
+    send(apm::MavMessage::GPS_GLOBAL_ORIGIN(origin)).await;
+    vehicle.wait_for("the EKF origin", Duration::from_secs(5), |t| t.frame.is_some()).await.unwrap();
     // The "mission": on every new position, aim one metre above it.
     let v = vehicle.clone();
     let follower = tokio::spawn(async move {

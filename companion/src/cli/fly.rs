@@ -92,16 +92,12 @@ async fn run_logged(handle: PrimitiveHandle, name: &str) -> anyhow::Result<()> {
 
 async fn fly_async(args: FlyArgs) -> anyhow::Result<()> {
     let companion = args.vehicle.start_companion()?;
-    companion.wait_connected(args.vehicle.connect_timeout).await?;
+    let here = args.vehicle.connect(&companion).await?;
     let scenario = &companion.scenario;
     let me = scenario.vehicle(&companion.vehicle_name).context("vehicle vanished from the scenario")?;
     let world = World::new(scenario);
     let vehicle = &companion.vehicle;
-    let t = vehicle
-        .wait_for("a local position", Duration::from_secs(30), |t| t.local.is_some())
-        .await
-        .context("the vehicle sends no local position")?;
-    let here = t.position_m().context("no position")?;
+    let t = vehicle.snapshot();
     let ex = &companion.executor;
     match me.kind {
         VehicleKind::Multicopter => {

@@ -1,9 +1,12 @@
-//! Link addresses: the one textual form of every transport the companion speaks.
+//! Link addresses in the spellings users type (those of MAVProxy and pymavlink:
+//! `tcp:` connects out, `udp:` listens; serial ports as bare device names with an
+//! optional baud rate), with one canonical form that `Display` writes.
 
 use std::fmt;
 use std::str::FromStr;
 
-/// Where a link goes. `Display` and `FromStr` round-trip.
+/// Where a link goes. `FromStr` takes every spelling in [`ACCEPTED_FORMS`];
+/// `Display` writes the canonical one, and the two round-trip.
 ///
 /// ```
 /// use companion::link::LinkAddress;
@@ -24,20 +27,28 @@ pub enum LinkAddress {
     Serial { device: String, baud: u32 },
 }
 
+/// Every spelling [`LinkAddress`] accepts, for error messages and `--help`.
+pub const ACCEPTED_FORMS: &str = "tcp:HOST:PORT or tcpout:HOST:PORT (connect), tcpin:HOST:PORT (listen), \
+    udp:HOST:PORT or udpin:HOST:PORT (listen), udpout:HOST:PORT (send to), \
+    /dev/DEVICE, /dev/DEVICE:BAUD, /dev/DEVICE,BAUD, serial:DEVICE[:BAUD], COM3 or COM3:BAUD";
+
+/// The baud rate of a serial address that names none.
+pub const DEFAULT_BAUD: u32 = 115_200;
+
 /// Why a link address did not parse.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
 pub enum AddressError {
-    #[error("link address {0:?} has no scheme; expected udpin:, udpout:, tcpin:, tcpout: or serial:")]
+    #[error("link address {0:?} has no scheme; accepted forms: {ACCEPTED_FORMS}")]
     MissingScheme(String),
-    #[error("unknown link scheme {0:?}; expected udpin, udpout, tcpin, tcpout or serial")]
+    #[error("unknown link scheme {0:?}; accepted forms: {ACCEPTED_FORMS}")]
     UnknownScheme(String),
-    #[error("link address {0:?} needs HOST:PORT")]
+    #[error("link address {0:?} needs HOST:PORT; accepted forms: {ACCEPTED_FORMS}")]
     MissingPort(String),
-    #[error("bad port {port:?} in link address {address:?}")]
+    #[error("bad port {port:?} in link address {address:?}; accepted forms: {ACCEPTED_FORMS}")]
     BadPort { address: String, port: String },
-    #[error("bad baud rate {baud:?} in serial address {address:?} (expected serial:DEVICE:BAUD)")]
+    #[error("bad baud rate {baud:?} in serial address {address:?}; accepted forms: {ACCEPTED_FORMS}")]
     BadBaud { address: String, baud: String },
-    #[error("empty host or device in link address {0:?}")]
+    #[error("empty host or device in link address {0:?}; accepted forms: {ACCEPTED_FORMS}")]
     EmptyHost(String),
 }
 
@@ -83,37 +94,52 @@ fn split_host_port(address: &str, rest: &str) -> Result<(String, u16), AddressEr
     Ok((host.to_string(), port))
 }
 
+/// Whether `s` is a Windows serial port name (`COM3`, any case).
+fn is_com_port(s: &str) -> bool {
+    s.len() > 3 && s[..3].eq_ignore_ascii_case("com") && s[3..].bytes().all(|b| b.is_ascii_digit())
+}
+
+/// `DEVICE`, `DEVICE:BAUD` or `DEVICE,BAUD` (baud 115200 when none). A tail after
+/// the last `:` or `,` that is not a word (a `/dev/serial/by-path` name) belongs to the device.
+fn parse_serial(address: &str, rest: &str) -> Result<LinkAddress, AddressError> {
+    let (device, baud) = match rest.rfind([':', ',']) {
+        Some(i) if rest[i + 1..].bytes().all(|b| b.is_ascii_alphanumeric()) => (&rest[..i], Some(&rest[i + 1..])),
+        _ => (rest, None),
+    };
+    if device.is_empty() {
+        return Err(AddressError::EmptyHost(address.to_string()));
+    }
+    let baud = match baud {
+        None => DEFAULT_BAUD,
+        Some(b) => b
+            .parse::<u32>()
+            .ok()
+            .filter(|b| *b > 0)
+            .ok_or_else(|| AddressError::BadBaud { address: address.to_string(), baud: b.to_string() })?,
+    };
+    Ok(LinkAddress::Serial { device: device.to_string(), baud })
+}
+
 impl FromStr for LinkAddress {
     type Err = AddressError;
 
+    /// The spellings of MAVProxy and pymavlink: `tcp:` connects out and `udp:` listens.
     fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s.starts_with('/') {
+            return parse_serial(s, s);
+        }
+        if is_com_port(s.split([':', ',']).next().unwrap_or(s)) {
+            return parse_serial(s, s);
+        }
         let (scheme, rest) = s.split_once(':').ok_or_else(|| AddressError::MissingScheme(s.to_string()))?;
-        match scheme {
-            "udpin" | "udpout" | "tcpin" | "tcpout" => {
-                let (host, port) = split_host_port(s, rest)?;
-                Ok(match scheme {
-                    "udpin" => LinkAddress::UdpIn { host, port },
-                    "udpout" => LinkAddress::UdpOut { host, port },
-                    "tcpin" => LinkAddress::TcpIn { host, port },
-                    _ => LinkAddress::TcpOut { host, port },
-                })
-            }
-            "serial" => {
-                let (device, baud) = rest.rsplit_once(':').ok_or_else(|| AddressError::BadBaud {
-                    address: s.to_string(),
-                    baud: String::new(),
-                })?;
-                if device.is_empty() {
-                    return Err(AddressError::EmptyHost(s.to_string()));
-                }
-                let baud = baud
-                    .parse::<u32>()
-                    .ok()
-                    .filter(|b| *b > 0)
-                    .ok_or_else(|| AddressError::BadBaud { address: s.to_string(), baud: baud.to_string() })?;
-                Ok(LinkAddress::Serial { device: device.to_string(), baud })
-            }
-            other => Err(AddressError::UnknownScheme(other.to_string())),
+        let net = |make: fn(String, u16) -> LinkAddress| split_host_port(s, rest).map(|(host, port)| make(host, port));
+        match scheme.to_ascii_lowercase().as_str() {
+            "tcp" | "tcpout" => net(|host, port| LinkAddress::TcpOut { host, port }),
+            "tcpin" => net(|host, port| LinkAddress::TcpIn { host, port }),
+            "udp" | "udpin" => net(|host, port| LinkAddress::UdpIn { host, port }),
+            "udpout" => net(|host, port| LinkAddress::UdpOut { host, port }),
+            "serial" => parse_serial(s, rest),
+            _ => Err(AddressError::UnknownScheme(scheme.to_string())),
         }
     }
 }
@@ -131,29 +157,84 @@ impl fmt::Display for LinkAddress {
 mod tests {
     use super::*;
 
+    fn parse(s: &str) -> LinkAddress {
+        s.parse().unwrap_or_else(|e| panic!("{s:?}: {e}"))
+    }
+
+    fn net(kind: fn(String, u16) -> LinkAddress, host: &str, port: u16) -> LinkAddress {
+        kind(host.to_string(), port)
+    }
+
+    fn serial(device: &str, baud: u32) -> LinkAddress {
+        LinkAddress::Serial { device: device.into(), baud }
+    }
+
     #[test]
-    fn every_scheme_round_trips() {
+    fn every_canonical_form_round_trips() {
         for text in [
             "udpin:0.0.0.0:14550",
             "udpout:127.0.0.1:5760",
             "tcpin:127.0.0.1:5762",
             "tcpout:localhost:5760",
             "serial:/dev/ttyACM0:921600",
+            "serial:COM3:57600",
             "udpout:[::1]:5760",
         ] {
-            let a: LinkAddress = text.parse().unwrap();
+            let a = parse(text);
             assert_eq!(a.to_string(), text);
-            assert_eq!(a.to_string().parse::<LinkAddress>().unwrap(), a);
+            assert_eq!(parse(&a.to_string()), a);
         }
     }
 
     #[test]
-    fn bad_addresses_say_why() {
-        assert_eq!("127.0.0.1".parse::<LinkAddress>(), Err(AddressError::MissingScheme("127.0.0.1".into())));
-        assert!(matches!("udp:1.2.3.4:5".parse::<LinkAddress>(), Err(AddressError::UnknownScheme(_))));
-        assert!(matches!("udpin:1.2.3.4".parse::<LinkAddress>(), Err(AddressError::MissingPort(_))));
-        assert!(matches!("tcpout:h:99999".parse::<LinkAddress>(), Err(AddressError::BadPort { .. })));
-        assert!(matches!("serial:/dev/ttyS0:fast".parse::<LinkAddress>(), Err(AddressError::BadBaud { .. })));
-        assert!(matches!("tcpin::5760".parse::<LinkAddress>(), Err(AddressError::EmptyHost(_))));
+    fn network_spellings_mean_what_mavproxy_means() {
+        let tcp_out = |host, port| LinkAddress::TcpOut { host, port };
+        let tcp_in = |host, port| LinkAddress::TcpIn { host, port };
+        let udp_in = |host, port| LinkAddress::UdpIn { host, port };
+        let udp_out = |host, port| LinkAddress::UdpOut { host, port };
+        assert_eq!(parse("tcp:127.0.0.1:5760"), net(tcp_out, "127.0.0.1", 5760), "tcp: connects out");
+        assert_eq!(parse("tcpout:127.0.0.1:5760"), net(tcp_out, "127.0.0.1", 5760));
+        assert_eq!(parse("tcpin:0.0.0.0:5762"), net(tcp_in, "0.0.0.0", 5762));
+        assert_eq!(parse("udp:127.0.0.1:14550"), net(udp_in, "127.0.0.1", 14550), "udp: listens");
+        assert_eq!(parse("udpin:127.0.0.1:14550"), net(udp_in, "127.0.0.1", 14550));
+        assert_eq!(parse("udpout:127.0.0.1:14550"), net(udp_out, "127.0.0.1", 14550));
+        assert_eq!(parse("TCP:localhost:5760"), net(tcp_out, "localhost", 5760));
+        assert_eq!(parse("tcp:[::1]:5760"), net(tcp_out, "::1", 5760));
+    }
+
+    #[test]
+    fn serial_spellings_with_and_without_a_baud_rate() {
+        assert_eq!(parse("/dev/ttyACM0"), serial("/dev/ttyACM0", DEFAULT_BAUD));
+        assert_eq!(parse("/dev/ttyACM0:57600"), serial("/dev/ttyACM0", 57600));
+        assert_eq!(parse("/dev/ttyACM0,57600"), serial("/dev/ttyACM0", 57600));
+        assert_eq!(parse("serial:/dev/ttyUSB1:921600"), serial("/dev/ttyUSB1", 921600));
+        assert_eq!(parse("serial:/dev/ttyUSB1"), serial("/dev/ttyUSB1", DEFAULT_BAUD));
+        assert_eq!(parse("COM3"), serial("COM3", DEFAULT_BAUD));
+        assert_eq!(parse("COM3:57600"), serial("COM3", 57600));
+        assert_eq!(parse("com12,57600"), serial("com12", 57600));
+        let by_path = "/dev/serial/by-path/pci-0000:00:14.0-usb-0:2:1.0";
+        assert_eq!(parse(by_path), serial(by_path, DEFAULT_BAUD), "colons inside a device name");
+        assert_eq!(parse(&format!("{by_path}:57600")), serial(by_path, 57600));
+    }
+
+    #[test]
+    fn bad_addresses_say_why_and_list_the_accepted_forms() {
+        let err = |s: &str| s.parse::<LinkAddress>().unwrap_err();
+        assert_eq!(err("127.0.0.1"), AddressError::MissingScheme("127.0.0.1".into()));
+        assert!(matches!(err("udq:1.2.3.4:5"), AddressError::UnknownScheme(s) if s == "udq"));
+        assert!(matches!(err("udpin:1.2.3.4"), AddressError::MissingPort(_)));
+        assert!(matches!(err("tcp:h:99999"), AddressError::BadPort { .. }));
+        assert!(matches!(err("tcpout:h:port"), AddressError::BadPort { .. }));
+        assert!(matches!(err("serial:/dev/ttyS0:fast"), AddressError::BadBaud { .. }));
+        assert!(matches!(err("/dev/ttyS0:0"), AddressError::BadBaud { .. }));
+        assert!(matches!(err("COM3:"), AddressError::BadBaud { .. }));
+        assert!(matches!(err("tcpin::5760"), AddressError::EmptyHost(_)));
+        assert!(matches!(err("serial::57600"), AddressError::EmptyHost(_)));
+        for e in [err("127.0.0.1"), err("udq:1:2"), err("tcp:h:x"), err("serial:/dev/x:fast")] {
+            let text = e.to_string();
+            for form in ["tcp:HOST:PORT", "tcpin:", "udp:HOST:PORT", "udpout:", "/dev/DEVICE,BAUD", "serial:DEVICE", "COM3"] {
+                assert!(text.contains(form), "{text:?} lacks {form}");
+            }
+        }
     }
 }

@@ -12,7 +12,7 @@ mod router;
 mod tlog;
 mod transport;
 
-pub use address::{AddressError, LinkAddress};
+pub use address::{ACCEPTED_FORMS, AddressError, DEFAULT_BAUD, LinkAddress};
 pub use frame::{DecodeError, DecodeStats, FrameDecoder, MAX_FRAME_LEN, RawFrame, known_crc_extra};
 pub use hub::{Destination, Hub, HubBuilder, HubClosed, HubError, Inbound, LinkStatus};
 pub use router::{LinkId, Router, Target};

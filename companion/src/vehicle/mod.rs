@@ -13,6 +13,7 @@ mod driver;
 mod error;
 mod gripper;
 mod handle;
+mod placement;
 mod setpoints;
 mod stack;
 mod streams;
@@ -30,5 +31,5 @@ pub use setpoints::Setpoints;
 pub use stack::{ArduCopter, ArduRover, FlightStack, VehicleClass, mask, stack_for};
 pub use streams::Streams;
 pub use telemetry::{
-    AutopilotInfo, Attitude, Battery, GlobalPosition, LandedState, LinkState, LocalPosition, StatusText, Telemetry,
+    AutopilotInfo, Attitude, Battery, GlobalPosition, LandedState, LinkState, LocalNed, LocalPosition, StatusText, Telemetry,
 };

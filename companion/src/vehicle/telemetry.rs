@@ -1,14 +1,18 @@
-//! Telemetry: the vehicle's state as the autopilot reports it, in ENU.
+//! Telemetry: the vehicle's state as the autopilot reports it, in the scenario's ENU.
 //!
 //! [`Telemetry`] is one snapshot, published on a `watch` channel after every
 //! message that changed it; status texts go out on a `broadcast` channel.
-//! Positions and velocities are converted from NED only through `world::frame`.
+//! The autopilot's local NED positions start at its EKF origin; they are placed
+//! in the scenario's frame through the vehicle's [`LocalFrame`] (learnt from
+//! GPS_GLOBAL_ORIGIN, see `placement.rs`) in exactly two methods here:
+//! [`Telemetry::local_ned_to_world`] for what the vehicle reports and
+//! [`Telemetry::world_to_local_ned`] for the targets sent to it.
 
 use mavlink::dialects::ardupilotmega::{
     MavAutopilot, MavLandedState, MavMessage, MavModeFlag, MavSeverity, MavType,
 };
 use nalgebra::Vector3;
-use world::frame;
+use world::frame::{self, LocalFrame};
 
 /// Whether the autopilot is talking to us.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -53,12 +57,21 @@ impl From<MavLandedState> for LandedState {
     }
 }
 
-/// Local position and velocity, ENU metres from the EKF origin.
+/// Local position and velocity in the scenario's ENU frame, metres.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LocalPosition {
     pub position_m: Vector3<f64>,
     pub velocity_m_s: Vector3<f64>,
     /// The autopilot's time of this sample.
+    pub time_boot_ms: u32,
+}
+
+/// LOCAL_POSITION_NED as the autopilot sent it: NED metres from its EKF origin.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalNed {
+    /// North, east, down.
+    pub position_m: [f32; 3],
+    pub velocity_m_s: [f32; 3],
     pub time_boot_ms: u32,
 }
 
@@ -106,7 +119,14 @@ pub struct Telemetry {
     pub custom_mode: Option<u32>,
     /// The mode's name from the flight-stack adapter.
     pub mode: Option<&'static str>,
+    /// Position and velocity in the scenario's frame; `None` until both a
+    /// LOCAL_POSITION_NED and the vehicle's [`LocalFrame`] are known.
     pub local: Option<LocalPosition>,
+    /// The newest LOCAL_POSITION_NED, raw (relative to the EKF origin).
+    pub local_ned: Option<LocalNed>,
+    /// Where the autopilot's local frame stands in the scenario (from GPS_GLOBAL_ORIGIN).
+    pub frame: Option<LocalFrame>,
+    /// GLOBAL_POSITION_INT; `None` while the autopilot has no fix (lat = lon = 0).
     pub global: Option<GlobalPosition>,
     pub attitude: Option<Attitude>,
     pub landed: LandedState,
@@ -122,9 +142,38 @@ pub struct Telemetry {
 }
 
 impl Telemetry {
-    /// ENU position, if known.
+    /// The position in the scenario's ENU frame; `None` until the EKF origin is known.
     pub fn position_m(&self) -> Option<Vector3<f64>> {
         self.local.map(|l| l.position_m)
+    }
+
+    /// A scenario ENU position as a local NED target for this autopilot
+    /// (SET_POSITION_TARGET_LOCAL_NED's x, y, z); `None` while its frame is unknown.
+    pub fn world_to_local_ned(&self, position_m: Vector3<f64>) -> Option<[f32; 3]> {
+        self.frame.map(|f| f.world_to_ned_f32(position_m))
+    }
+
+    /// Places the vehicle's local frame in the world and the newest local position with it.
+    pub(crate) fn set_frame(&mut self, f: LocalFrame) {
+        self.frame = Some(f);
+        self.place();
+    }
+
+    /// The one conversion of the autopilot's local NED into the scenario's frame:
+    /// positions through the [`LocalFrame`], velocities only swap axes.
+    fn place(&mut self) {
+        self.local = self.local_ned.and_then(|raw| {
+            Some(LocalPosition {
+                position_m: self.local_ned_to_world(raw.position_m)?,
+                velocity_m_s: frame::ned_f32_to_enu(raw.velocity_m_s),
+                time_boot_ms: raw.time_boot_ms,
+            })
+        });
+    }
+
+    /// A local NED position of this autopilot in the scenario's ENU frame; `None` while its frame is unknown.
+    pub fn local_ned_to_world(&self, ned_m: [f32; 3]) -> Option<Vector3<f64>> {
+        self.frame.map(|f| f.ned_f32_to_world(ned_m))
     }
     /// Vehicle time in seconds, if known.
     pub fn vehicle_time_s(&self) -> Option<f64> {
@@ -150,15 +199,17 @@ impl Telemetry {
             }
             MavMessage::LOCAL_POSITION_NED(p) => {
                 self.saw_time(p.time_boot_ms);
-                self.local = Some(LocalPosition {
-                    position_m: frame::ned_f32_to_enu([p.x, p.y, p.z]),
-                    velocity_m_s: frame::ned_f32_to_enu([p.vx, p.vy, p.vz]),
+                self.local_ned = Some(LocalNed {
+                    position_m: [p.x, p.y, p.z],
+                    velocity_m_s: [p.vx, p.vy, p.vz],
                     time_boot_ms: p.time_boot_ms,
                 });
+                self.place();
             }
             MavMessage::GLOBAL_POSITION_INT(g) => {
                 self.saw_time(g.time_boot_ms);
-                self.global = Some(GlobalPosition {
+                // ArduPilot streams zeros before its GPS has a fix: that is no position.
+                self.global = (g.lat != 0 || g.lon != 0).then(|| GlobalPosition {
                     lat_deg: g.lat as f64 * 1e-7,
                     lon_deg: g.lon as f64 * 1e-7,
                     alt_amsl_m: g.alt as f64 / 1000.0,
@@ -244,7 +295,7 @@ mod tests {
     use mavlink::dialects::ardupilotmega as apm;
 
     #[test]
-    fn local_position_is_converted_to_enu() {
+    fn local_position_is_placed_in_the_world_once_the_frame_is_known() {
         let mut t = Telemetry::default();
         let msg = MavMessage::LOCAL_POSITION_NED(apm::LOCAL_POSITION_NED_DATA {
             time_boot_ms: 1234,
@@ -256,10 +307,27 @@ mod tests {
             vz: -0.5,
         });
         assert!(t.apply(&msg, |_| None));
+        assert_eq!(t.position_m(), None, "no EKF origin yet: no position");
+        assert_eq!(t.local_ned.unwrap().position_m, [10.0, 5.0, -3.0]);
+        assert_eq!(t.world_to_local_ned(Vector3::zeros()), None);
+        t.set_frame(LocalFrame { origin_enu: Vector3::new(3.0, 5.5, 0.0) });
         let l = t.local.unwrap();
-        assert_eq!(l.position_m, Vector3::new(5.0, 10.0, 3.0));
-        assert_eq!(l.velocity_m_s, Vector3::new(0.0, 1.0, 0.5));
+        assert_eq!(l.position_m, Vector3::new(8.0, 15.5, 3.0));
+        assert_eq!(l.velocity_m_s, Vector3::new(0.0, 1.0, 0.5), "velocities only swap axes");
+        assert_eq!(t.world_to_local_ned(Vector3::new(8.0, 15.5, 3.0)), Some([10.0, 5.0, -3.0]));
         assert_eq!(t.time_boot_ms, Some(1234));
+    }
+
+    #[test]
+    fn a_global_position_of_zeros_is_no_fix() {
+        let mut t = Telemetry::default();
+        let g = |lat, lon| MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA { lat, lon, alt: 120_000, ..Default::default() });
+        t.apply(&g(0, 0), |_| None);
+        assert_eq!(t.global, None);
+        t.apply(&g(458_005_494, 159_712_386), |_| None);
+        assert!((t.global.unwrap().lat_deg - 45.8005494).abs() < 1e-9);
+        t.apply(&g(0, 0), |_| None);
+        assert_eq!(t.global, None);
     }
 
     #[test]

@@ -1,5 +1,6 @@
 //! The vehicle core, without I/O: identity (our heartbeat), finding the autopilot,
-//! link loss and recovery, telemetry, stream requests, the setpoint stream,
+//! link loss and recovery, telemetry, the vehicle's frame in the world (asking for
+//! its EKF origin, `placement.rs`), stream requests, the setpoint stream,
 //! parameters and the command engine, all over one clock passed in (wall time).
 //!
 //! Call order as for every core here: `handle_message` / `handle_timeout` /
@@ -18,9 +19,10 @@ use mavlink::dialects::ardupilotmega::{
     MavType, PARAM_SET_DATA, PositionTargetTypemask, REQUEST_DATA_STREAM_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use nalgebra::Vector3;
-use world::frame;
+use world::frame::{self, GeoOrigin};
 
 use super::command::{Command, CommandConfig, CommandEngine, CommandEvent, CommandOutcome, CommandTarget, CommandToken};
+use super::placement::{GPS_GLOBAL_ORIGIN_ID, ORIGIN_REQUEST_PERIOD, Placement};
 use super::stack::{FlightStack, stack_for};
 use super::telemetry::{AutopilotInfo, LinkState, StatusText, StatusTextAssembler, Telemetry};
 
@@ -42,6 +44,8 @@ pub struct CoreConfig {
     pub stream_rate_hz: u16,
     /// Treat a rover autopilot as holonomic (our SITL's UGV).
     pub holonomic_ugv: bool,
+    /// The scenario's geodetic origin: the autopilot's EKF origin is placed relative to it.
+    pub world_origin: GeoOrigin,
     pub command: CommandConfig,
 }
 
@@ -55,12 +59,14 @@ impl Default for CoreConfig {
             setpoint_period: Duration::from_millis(100),
             stream_rate_hz: 10,
             holonomic_ugv: false,
+            world_origin: GeoOrigin::default(),
             command: CommandConfig::default(),
         }
     }
 }
 
-/// A guided-mode target in ENU.
+/// A guided-mode target in the scenario's ENU frame (positions are sent
+/// through the vehicle's local frame, so none go out while it is unknown).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Setpoint {
     /// Go to and hold a position (z ignored by ground vehicles).
@@ -136,6 +142,10 @@ pub struct VehicleCore {
     setpoint: Option<Setpoint>,
     next_setpoint: Option<Instant>,
     streams_requested_at: Option<Instant>,
+    placement: Placement,
+    /// The pending MAV_CMD_REQUEST_MESSAGE for GPS_GLOBAL_ORIGIN, and when to ask next.
+    origin_request: Option<CommandToken>,
+    next_origin_request: Instant,
     params: Vec<ParamWrite>,
     next_param_token: u64,
     transmit: VecDeque<MavMessage>,
@@ -150,6 +160,7 @@ impl VehicleCore {
         }
         VehicleCore {
             system_id: config.system_id,
+            placement: Placement::new(config.world_origin),
             config,
             sequence: 0,
             autopilot: None,
@@ -162,6 +173,8 @@ impl VehicleCore {
             setpoint: None,
             next_setpoint: None,
             streams_requested_at: None,
+            origin_request: None,
+            next_origin_request: now,
             params: Vec::new(),
             next_param_token: 1,
             transmit: VecDeque::new(),
@@ -231,7 +244,11 @@ impl VehicleCore {
         }
         if from_comp == ap.component_id {
             let stack = self.stack.clone();
-            let changed = self.telemetry.apply(msg, |n| stack.as_ref().and_then(|s| s.mode_name(n)));
+            let mut changed = self.telemetry.apply(msg, |n| stack.as_ref().and_then(|s| s.mode_name(n)));
+            if let Some(f) = self.placement.handle(msg, &self.telemetry) {
+                self.telemetry.set_frame(f);
+                changed = true;
+            }
             if changed {
                 self.events.push_back(CoreEvent::TelemetryChanged);
             }
@@ -359,14 +376,20 @@ impl VehicleCore {
         }));
     }
 
-    /// The target for `sp`; none for [`Setpoint::HoldHere`] while the position is unknown.
+    /// The target for `sp`; none for a position while the vehicle's frame (or, for
+    /// [`Setpoint::HoldHere`], its position) is unknown.
     fn setpoint_message(&self, sp: Setpoint, target: CommandTarget, stack: &dyn FlightStack) -> Option<MavMessage> {
         let (mask, p, v) = match sp {
-            Setpoint::Position { position_m } => (stack.position_mask(), position_m, Vector3::zeros()),
-            Setpoint::Velocity { velocity_m_s } => (stack.velocity_mask(), Vector3::zeros(), velocity_m_s),
-            Setpoint::HoldHere => (stack.position_mask(), self.telemetry.position_m()?, Vector3::zeros()),
+            Setpoint::Position { position_m } => (stack.position_mask(), Some(position_m), Vector3::zeros()),
+            Setpoint::Velocity { velocity_m_s } => (stack.velocity_mask(), None, velocity_m_s),
+            Setpoint::HoldHere => (stack.position_mask(), Some(self.telemetry.position_m()?), Vector3::zeros()),
         };
-        let ([x, y, z], [vx, vy, vz]) = (frame::enu_to_ned_f32(p), frame::enu_to_ned_f32(v));
+        let [x, y, z] = match p {
+            Some(p) => self.telemetry.world_to_local_ned(p)?,
+            None => [0.0; 3],
+        };
+        // Velocities only swap axes.
+        let [vx, vy, vz] = frame::enu_to_ned_f32(v);
         Some(MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
             time_boot_ms: self.telemetry.time_boot_ms.unwrap_or(0),
             x,
@@ -451,13 +474,37 @@ impl VehicleCore {
             i += 1;
         }
         if self.link_up()
-            && self.telemetry.local.is_none()
+            && self.telemetry.local_ned.is_none()
             && self.streams_requested_at.is_some_and(|t| now.duration_since(t) >= STREAM_RETRY)
         {
             self.request_streams(now);
         }
+        self.request_origin_if_due(now);
         self.send_setpoint_if_due(now);
         self.drain_commands();
+    }
+
+    /// Whether GPS_GLOBAL_ORIGIN is still to be asked for (the frame is unknown, no request pending).
+    fn origin_wanted(&self) -> bool {
+        self.link_up() && self.telemetry.frame.is_none() && self.origin_request.is_none()
+    }
+
+    /// Asks for GPS_GLOBAL_ORIGIN (MAV_CMD_REQUEST_MESSAGE 49) every second until it comes.
+    fn request_origin_if_due(&mut self, now: Instant) {
+        if !self.origin_wanted() || now < self.next_origin_request {
+            return;
+        }
+        let ask = Command::long(MavCmd::MAV_CMD_REQUEST_MESSAGE, [GPS_GLOBAL_ORIGIN_ID as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        if let Ok(token) = self.submit_command(now, ask) {
+            self.origin_request = Some(token);
+            self.next_origin_request = now + ORIGIN_REQUEST_PERIOD;
+        }
+    }
+
+    /// Cross-check warnings about the vehicle's frame so far (HOME_POSITION or
+    /// GLOBAL_POSITION_INT disagreeing with it by more than a few metres).
+    pub fn frame_warnings(&self) -> u32 {
+        self.placement.warnings
     }
 
     fn drain_commands(&mut self) {
@@ -465,6 +512,12 @@ impl VehicleCore {
             self.transmit.push_back(m);
         }
         while let Some(e) = self.commands.poll_event() {
+            if let CommandEvent::Finished { token, outcome } = &e
+                && self.origin_request == Some(*token)
+            {
+                tracing::debug!(%outcome, "request for GPS_GLOBAL_ORIGIN answered");
+                self.origin_request = None;
+            }
             self.events.push_back(CoreEvent::Command(e));
         }
     }
@@ -486,8 +539,11 @@ impl VehicleCore {
         if let Some(p) = self.params.iter().map(|w| w.deadline).min() {
             t = t.min(p);
         }
+        if self.origin_wanted() {
+            t = t.min(self.next_origin_request);
+        }
         if self.link_up()
-            && self.telemetry.local.is_none()
+            && self.telemetry.local_ned.is_none()
             && let Some(r) = self.streams_requested_at
         {
             t = t.min(r + STREAM_RETRY);
@@ -513,11 +569,11 @@ impl VehicleCore {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use mavlink::dialects::ardupilotmega as apm;
 
-    fn ap_heartbeat(mode: u32, armed: bool) -> MavMessage {
+    pub(crate) fn ap_heartbeat(mode: u32, armed: bool) -> MavMessage {
         let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
         if armed {
             base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
@@ -532,11 +588,22 @@ mod tests {
         })
     }
 
-    fn hdr(sys: u8, comp: u8) -> MavHeader {
+    pub(crate) fn hdr(sys: u8, comp: u8) -> MavHeader {
         MavHeader { system_id: sys as u32, component_id: comp, sequence: 0 }
     }
 
-    fn drain(core: &mut VehicleCore) -> (Vec<MavMessage>, Vec<CoreEvent>) {
+    /// Runs the core's timers from `start` until `end`, handing what it sent after each step to `each`.
+    pub(crate) fn run_clock(core: &mut VehicleCore, start: Instant, end: Instant, mut each: impl FnMut(&mut VehicleCore, Instant, &[MavMessage])) {
+        let mut now = start;
+        while now < end {
+            now = core.poll_timeout().min(end);
+            core.handle_timeout(now);
+            let (tx, _) = drain(core);
+            each(core, now, &tx);
+        }
+    }
+
+    pub(crate) fn drain(core: &mut VehicleCore) -> (Vec<MavMessage>, Vec<CoreEvent>) {
         let tx = std::iter::from_fn(|| core.poll_transmit()).map(|(_, m)| m).collect();
         let ev = std::iter::from_fn(|| core.poll_event()).collect();
         (tx, ev)
@@ -575,31 +642,11 @@ mod tests {
     }
 
     #[test]
-    fn hold_here_targets_wherever_the_vehicle_is_when_each_target_goes_out() {
-        let t0 = Instant::now();
-        let mut core = VehicleCore::new(CoreConfig { system_id: Some(2), ..CoreConfig::default() }, t0);
-        core.handle_message(t0, hdr(2, 1), &ap_heartbeat(15, true));
-        core.set_setpoint(t0, Some(Setpoint::HoldHere)).unwrap();
-        let targets = |core: &mut VehicleCore| -> Vec<(f32, f32)> {
-            let (tx, _) = drain(core);
-            tx.iter().filter_map(|m| if let MavMessage::SET_POSITION_TARGET_LOCAL_NED(s) = m { Some((s.x, s.y)) } else { None }).collect()
-        };
-        assert!(targets(&mut core).is_empty(), "no position yet: nothing to hold");
-        let mut now = t0;
-        for (north, east) in [(3.0f32, 13.8f32), (3.0, 16.2)] {
-            // Carried elsewhere: the next target is the new place.
-            core.handle_message(now, hdr(2, 1), &MavMessage::LOCAL_POSITION_NED(mavlink::dialects::ardupilotmega::LOCAL_POSITION_NED_DATA { x: north, y: east, ..Default::default() }));
-            now += Duration::from_millis(150);
-            core.handle_timeout(now);
-            assert_eq!(targets(&mut core).last(), Some(&(north, east)));
-        }
-    }
-
-    #[test]
     fn link_loss_after_three_seconds_stops_commanding_and_recovers() {
         let t0 = Instant::now();
         let mut core = VehicleCore::new(CoreConfig { system_id: Some(1), ..CoreConfig::default() }, t0);
         core.handle_message(t0, hdr(1, 1), &ap_heartbeat(4, true));
+        core.handle_message(t0, hdr(1, 1), &crate::vehicle::placement::tests::origin_at(&GeoOrigin::default(), Vector3::zeros()));
         core.set_setpoint(t0, Some(Setpoint::Position { position_m: Vector3::new(1.0, 2.0, 3.0) })).unwrap();
         let (tx, _) = drain(&mut core);
         let sp = tx.iter().find_map(|m| match m {
@@ -611,14 +658,10 @@ mod tests {
         assert_eq!(sp.type_mask.bits(), 3576);
         let cmd = core.submit_command(t0, Command::long(MavCmd::MAV_CMD_NAV_TAKEOFF, [0.0; 7])).unwrap();
         // The setpoint keeps streaming at 10 Hz while the link is up.
-        let mut now = t0;
         let mut setpoints = 0;
-        while now < t0 + Duration::from_millis(2_950) {
-            now = core.poll_timeout().min(t0 + Duration::from_millis(2_950));
-            core.handle_timeout(now);
-            let (tx, _) = drain(&mut core);
+        run_clock(&mut core, t0, t0 + Duration::from_millis(2_950), |_, _, tx| {
             setpoints += tx.iter().filter(|m| matches!(m, MavMessage::SET_POSITION_TARGET_LOCAL_NED(_))).count();
-        }
+        });
         assert!((28..=31).contains(&setpoints), "{setpoints} setpoints in 2.95 s");
         core.handle_timeout(t0 + Duration::from_secs(3));
         let (_, ev) = drain(&mut core);
