@@ -7,7 +7,7 @@ together with the coordination traffic, and pymavlink (mavgen) loads it when com
 standard.xml and minimal.xml sit in the same folder.
 
 Range of IDs:
-  messages: 61200 - 61249 (61200 - 61214 used)
+  messages: 61200 - 61249 (61200 - 61215 used)
   enums: names start with COORD_
 Why this range: message ids 0 - 255 are the MAVLink 1 space; common.xml uses 300 - 10000
 and 12900 - 12920; the registered dialect blocks listed in all.xml end at 60099 (uAvionix
@@ -33,6 +33,14 @@ split into numbered chunks; chunks of one transfer share the transfer id and are
 reassembled by the receiver in any order.
 
 Times ending in _s are seconds on the mission clock (0 = start of the schedule).
+
+Vehicle states: COORD_VEHICLE_STATE is a stream, not part of reliable delivery: it has no
+target, link sequence number or acknowledgement and is never retransmitted (a lost state is
+replaced by the next one). Each companion in a mission sends its vehicle's state to every
+peer at 10 Hz or more (signed like every other frame when the link is signed). A receiver
+keeps the newest state of each peer agent with its arrival time; a state not refreshed for
+1 s is stale and must not be used to guide a vehicle (the UAV landing on the UGV's deck
+holds above it instead).
 -->
 <mavlink>
   <include>common.xml</include>
@@ -95,6 +103,30 @@ Times ending in _s are seconds on the mission clock (0 = start of the schedule).
       </entry>
       <entry value="1" name="COORD_ESTIMATE_STATUS_CANNOT">
         <description>The sender cannot carry the method out (e.g. no path from its current state).</description>
+      </entry>
+    </enum>
+    <enum name="COORD_VEHICLE_STATE_FLAGS" bitmask="true">
+      <description>What a COORD_VEHICLE_STATE knows and says about its vehicle.</description>
+      <entry value="1" name="COORD_VEHICLE_STATE_FLAGS_POSITION_VALID">
+        <description>x, y, z hold the vehicle's position; without it the position is unknown and x, y, z are 0.</description>
+      </entry>
+      <entry value="2" name="COORD_VEHICLE_STATE_FLAGS_VELOCITY_VALID">
+        <description>vx, vy, vz hold the vehicle's velocity.</description>
+      </entry>
+      <entry value="4" name="COORD_VEHICLE_STATE_FLAGS_YAW_VALID">
+        <description>yaw holds the vehicle's heading.</description>
+      </entry>
+      <entry value="8" name="COORD_VEHICLE_STATE_FLAGS_LANDED">
+        <description>The autopilot reports the vehicle on the ground (or on the deck it landed on).</description>
+      </entry>
+      <entry value="16" name="COORD_VEHICLE_STATE_FLAGS_ARMED">
+        <description>The vehicle is armed.</description>
+      </entry>
+      <entry value="32" name="COORD_VEHICLE_STATE_FLAGS_CARRYING">
+        <description>The vehicle (the UAV) is carrying another one hanging below it.</description>
+      </entry>
+      <entry value="64" name="COORD_VEHICLE_STATE_FLAGS_CARRIED">
+        <description>The vehicle (the UGV) is being carried by another one.</description>
       </entry>
     </enum>
   </enums>
@@ -273,6 +305,20 @@ Times ending in _s are seconds on the mission clock (0 = start of the schedule).
       <field type="uint16_t" name="total_len" units="bytes">Length of the whole document.</field>
       <field type="uint8_t" name="chunk_len" units="bytes">Bytes of data used by this chunk.</field>
       <field type="uint8_t[200]" name="data">Chunk bytes (UTF-8 JSON of the agent message).</field>
+    </message>
+    <message id="61215" name="COORD_VEHICLE_STATE">
+      <description>The sender's vehicle state, streamed to every peer at 10 Hz or more; unacknowledged and never retransmitted. Positions are in the scenario's world frame (ENU metres: x east, y north, z up, as the companion's telemetry gives them). Stale after 1 s without a newer one.</description>
+      <field type="uint32_t" name="epoch">Sender's link epoch (a restarted sender numbers its states from 0 again).</field>
+      <field type="uint32_t" name="state_seq">Number of this state in the sender's stream, from 0; a receiver ignores a state not newer than the last one of the same epoch.</field>
+      <field type="uint32_t" name="time_boot_ms" units="ms">Sender's vehicle time of the state (its autopilot's time since boot); 0 if unknown.</field>
+      <field type="float" name="x" units="m">Position east, world frame.</field>
+      <field type="float" name="y" units="m">Position north, world frame.</field>
+      <field type="float" name="z" units="m">Position up, world frame (the point the vehicle stands on).</field>
+      <field type="float" name="vx" units="m/s">Velocity east.</field>
+      <field type="float" name="vy" units="m/s">Velocity north.</field>
+      <field type="float" name="vz" units="m/s">Velocity up.</field>
+      <field type="float" name="yaw" units="rad">Heading, counter-clockwise from east (ENU), -pi to pi.</field>
+      <field type="uint8_t" name="flags" enum="COORD_VEHICLE_STATE_FLAGS" display="bitmask">Validity of the fields and the vehicle's condition.</field>
     </message>
   </messages>
 </mavlink>

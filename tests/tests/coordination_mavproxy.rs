@@ -1,7 +1,8 @@
 //! Coordination traffic relayed by MAVProxy (`--master udpin:... --out udpout:...`) still
 //! gets through, in both directions; and two `companion run` processes that see each
 //! other only through MAVProxy and a lossy relay agree on `companion plan`'s schedules
-//! and carry out the mission on the SITL.
+//! and carry out the mission on the SITL (the UAV following the deck by the state the
+//! UGV's companion streams through the same relay).
 
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -122,8 +123,6 @@ async fn two_companion_processes_through_mavproxy_and_20_percent_loss_agree_and_
             format!("127.0.0.1:{master_port}"),
             "--goal".into(),
             "valve".into(),
-            "--deck-from".into(),
-            format!("udpout:127.0.0.1:{}", sitl.port(1)),
         ],
     );
     let deadline = Instant::now() + Duration::from_secs(170);

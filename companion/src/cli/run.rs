@@ -9,6 +9,7 @@ use std::time::Duration;
 
 use anyhow::{Context, bail};
 use clap::Args;
+use nalgebra::Vector3;
 use world::Scenario;
 use world::scenario::Override;
 
@@ -28,13 +29,16 @@ pub struct VehicleArgs {
     /// Override a scenario key, e.g. --set uav.max_speed=3 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub overrides: Vec<Override>,
-    /// The autopilot link (default: udpout:127.0.0.1:<5760 + 10 * vehicle index>, the SITL's port).
-    #[arg(long)]
+    /// The autopilot link: tcp:HOST:PORT (connect, like tcpout:), tcpin:HOST:PORT (listen),
+    /// udp:HOST:PORT or udpin:HOST:PORT (listen), udpout:HOST:PORT (send to), or a serial port
+    /// as /dev/ttyACM0[:BAUD], /dev/ttyACM0,BAUD, serial:DEVICE:BAUD or COM3[:BAUD] (baud 115200
+    /// by default). Default: udpout:127.0.0.1:<5760 + 10 * vehicle index>, the SITL's port.
+    #[arg(long, value_name = "ADDR")]
     pub connect: Option<LinkAddress>,
     /// SITL base port used for the default --connect.
     #[arg(long, default_value_t = SITL_BASE_PORT)]
     pub base_port: u16,
-    /// More links (a GCS, a peer companion...), repeatable.
+    /// More links (a GCS, a peer companion...), in the forms of --connect; repeatable.
     #[arg(long = "link", value_name = "ADDR")]
     pub links: Vec<LinkAddress>,
     /// Route MAVLink between all links (so a GCS can watch the vehicle through us).
@@ -46,9 +50,13 @@ pub struct VehicleArgs {
     /// The vehicle's MAVLink system id (default: its scenario index + 1, as the SITL numbers them).
     #[arg(long)]
     pub sysid: Option<u8>,
-    /// Seconds to wait for the autopilot's heartbeat.
+    /// Seconds to wait for the autopilot's heartbeat, and then as long for its position
+    /// (which needs its EKF origin, GPS_GLOBAL_ORIGIN).
     #[arg(long, default_value_t = 30.0)]
     pub connect_timeout: f64,
+    /// Refuse to start when the vehicle stands farther than this from its scenario start (metres).
+    #[arg(long, value_name = "M", default_value_t = 5.0)]
+    pub max_start_error: f64,
 }
 
 /// `companion run` arguments.
@@ -91,16 +99,26 @@ pub struct MissionArgs {
     #[arg(long, value_name = "S", default_value_t = 900.0)]
     pub mission_timeout: f64,
     /// Where the UGV's autopilot is, for the UAV to follow its deck when landing on it
-    /// (e.g. udpout:127.0.0.1:5770 against the SITL). Without it the UAV lands where the
-    /// plan has the UGV.
+    /// (e.g. udpout:127.0.0.1:5770 against the SITL; the forms of --connect). Without it the UAV follows
+    /// the deck by the state the UGV's companion publishes on the coordination link.
     #[arg(long, value_name = "ADDR")]
     pub deck_from: Option<LinkAddress>,
 }
 
 impl VehicleArgs {
+    /// Waits for the autopilot, then for its position, and refuses a vehicle that is
+    /// farther than `--max-start-error` from its scenario start. Returns the position.
+    pub async fn connect(&self, companion: &Companion) -> anyhow::Result<Vector3<f64>> {
+        companion.wait_connected(self.connect_timeout).await?;
+        Ok(companion.check_start_position(self.connect_timeout, self.max_start_error).await?)
+    }
+
     /// Loads the scenario and starts the companion runtime: a bad scenario or an
     /// unknown vehicle name is the user's input (exit 2).
     pub fn start_companion(&self) -> anyhow::Result<Companion> {
+        if self.max_start_error.is_nan() || self.max_start_error < 0.0 {
+            return Err(super::BadInput(format!("--max-start-error must be a distance in metres, 0 or more (got {})", self.max_start_error)).into());
+        }
         let scenario = Scenario::load_or_builtin(self.scenario.as_deref(), &self.overrides).map_err(|e| super::BadInput(e.to_string()))?;
         let config = CompanionConfig {
             scenario,
@@ -127,7 +145,7 @@ async fn run_async(args: RunArgs) -> anyhow::Result<()> {
         vehicle_args.links.push(d.clone());
     }
     let companion = vehicle_args.start_companion()?;
-    companion.wait_connected(args.vehicle.connect_timeout).await?;
+    vehicle_args.connect(&companion).await?;
     tracing::info!("{}", summary(&companion.vehicle.snapshot()));
     // A fixed coordination port joins the mission too: such a companion waits
     // for its peers' heartbeats (through a router, say) instead of naming them.

@@ -1,7 +1,8 @@
 //! The tokio driver: one UDP socket carrying a [`PeerLink`], run in its own task.
 //!
 //! [`CoordinationLink`] is the handle the mission code holds: it sends payloads, receives
-//! [`LinkEvent`]s and reads the counters. Dropping the handle (or calling
+//! [`LinkEvent`]s and reads the counters; [`StatePublisher`] streams the vehicle's state and
+//! [`CoordinationLink::peer_states`] watches the peers'. Dropping the handle (or calling
 //! [`CoordinationLink::shutdown`]) stops the task.
 
 use std::net::SocketAddr;
@@ -14,6 +15,7 @@ use tokio::sync::{mpsc, oneshot, watch};
 use tokio::task::JoinHandle;
 
 use super::link::{LinkConfig, LinkError, LinkEvent, LinkStats, PeerId, PeerLink};
+use super::vehicle_state::{PeerStates, VehicleState};
 use taems::gpgp::Envelope;
 use crate::link::{Direction, TlogError, TlogWriter};
 
@@ -50,6 +52,7 @@ enum Request {
     Send(Target, Envelope, oneshot::Sender<Result<usize, LinkError>>),
     Peers(oneshot::Sender<Vec<(PeerId, String)>>),
     Unacknowledged(oneshot::Sender<usize>),
+    PublishState(VehicleState),
 }
 
 enum Target {
@@ -65,7 +68,21 @@ pub struct CoordinationLink {
     requests: mpsc::UnboundedSender<Request>,
     events: mpsc::UnboundedReceiver<LinkEvent>,
     stats: watch::Receiver<LinkStats>,
+    peer_states: watch::Receiver<PeerStates>,
     task: Option<JoinHandle<()>>,
+}
+
+/// Streams this vehicle's state to the peers of a running link (cheap to clone).
+#[derive(Debug, Clone)]
+pub struct StatePublisher {
+    requests: mpsc::UnboundedSender<Request>,
+}
+
+impl StatePublisher {
+    /// Sends `state` once to every connected peer, unacknowledged; fails only once the link has stopped.
+    pub fn publish(&self, state: VehicleState) -> Result<(), DriverError> {
+        self.requests.send(Request::PublishState(state)).map_err(|_| DriverError::Stopped)
+    }
 }
 
 impl CoordinationLink {
@@ -85,8 +102,10 @@ impl CoordinationLink {
         let (req_tx, req_rx) = mpsc::unbounded_channel();
         let (ev_tx, ev_rx) = mpsc::unbounded_channel();
         let (stats_tx, stats_rx) = watch::channel(LinkStats::default());
-        let task = tokio::spawn(drive(Arc::new(socket), link, req_rx, ev_tx, stats_tx, capture));
-        Ok(Self { id, local_addr, requests: req_tx, events: ev_rx, stats: stats_rx, task: Some(task) })
+        let (states_tx, states_rx) = watch::channel(PeerStates::new());
+        let channels = Channels { events: ev_tx, stats: stats_tx, peer_states: states_tx };
+        let task = tokio::spawn(drive(Arc::new(socket), link, req_rx, channels, capture));
+        Ok(Self { id, local_addr, requests: req_tx, events: ev_rx, stats: stats_rx, peer_states: states_rx, task: Some(task) })
     }
 
     /// Our identity on the link.
@@ -102,6 +121,16 @@ impl CoordinationLink {
     /// The latest counters.
     pub fn stats(&self) -> LinkStats {
         *self.stats.borrow()
+    }
+
+    /// A handle streaming this vehicle's state to the peers.
+    pub fn state_publisher(&self) -> StatePublisher {
+        StatePublisher { requests: self.requests.clone() }
+    }
+
+    /// The newest state of each peer agent with its arrival time; the watch ends when the link stops.
+    pub fn peer_states(&self) -> watch::Receiver<PeerStates> {
+        self.peer_states.clone()
     }
 
     async fn request<T>(&self, make: impl FnOnce(oneshot::Sender<T>) -> Request) -> Result<T, DriverError> {
@@ -187,14 +216,21 @@ impl Drop for CoordinationLink {
     }
 }
 
+/// Where the driver task reports.
+struct Channels {
+    events: mpsc::UnboundedSender<LinkEvent>,
+    stats: watch::Sender<LinkStats>,
+    peer_states: watch::Sender<PeerStates>,
+}
+
 async fn drive(
     socket: Arc<UdpSocket>,
     mut link: PeerLink,
     mut requests: mpsc::UnboundedReceiver<Request>,
-    events: mpsc::UnboundedSender<LinkEvent>,
-    stats: watch::Sender<LinkStats>,
+    channels: Channels,
     mut capture: Option<TlogWriter>,
 ) {
+    let Channels { events, stats, peer_states } = channels;
     let mut buf = vec![0u8; MAX_DATAGRAM];
     loop {
         while let Some(t) = link.poll_transmit() {
@@ -208,6 +244,9 @@ async fn drive(
             let _ = events.send(e);
         }
         stats.send_replace(link.stats());
+        if link.take_states_changed() {
+            peer_states.send_replace(link.peer_states().clone());
+        }
         let wake = link.poll_timeout().unwrap_or_else(|| Instant::now() + Duration::from_secs(1));
         tokio::select! {
             received = socket.recv_from(&mut buf) => match received {
@@ -243,6 +282,9 @@ fn serve(link: &mut PeerLink, request: Request) {
         Request::Unacknowledged(reply) => {
             let n = link.peers().iter().map(|(p, _)| link.unacknowledged(*p)).sum();
             let _ = reply.send(n);
+        }
+        Request::PublishState(state) => {
+            link.publish_state(&state);
         }
     }
 }

@@ -18,7 +18,10 @@
 //!   reordering window); chunked documents are reassembled;
 //! - a peer silent for `peer_timeout` is declared lost; a lost peer stays lost until it
 //!   restarts (a new epoch);
-//! - with signing, unsigned and wrongly signed frames are refused and counted.
+//! - with signing, unsigned and wrongly signed frames are refused and counted;
+//! - vehicle states ([`PeerLink::publish_state`]) are a stream beside all that: sent once to
+//!   every connected peer, never acknowledged or retransmitted; the newest state of each peer
+//!   agent is kept with its arrival time ([`PeerLink::peer_states`]).
 
 use std::collections::{HashMap, HashSet, VecDeque};
 use std::net::SocketAddr;
@@ -28,8 +31,9 @@ use mavlink::MavHeader;
 use taems::gpgp::Envelope;
 
 use super::chunk::{ReassemblyLimits, Reassembler};
-use super::dialect::{COORD_ACK_DATA, HEARTBEAT_DATA, MavAutopilot, MavMessage, MavModeFlag, MavState, MavType};
+use super::dialect::{COORD_ACK_DATA, COORD_VEHICLE_STATE_DATA, HEARTBEAT_DATA, MavAutopilot, MavMessage, MavModeFlag, MavState, MavType};
 use super::payload::{self, CodecError, Received};
+use super::vehicle_state::{self, PeerState, PeerStates, VehicleState};
 use super::wire::{self, FrameOutcome, Signing};
 
 /// MAV_COMP_ID_ONBOARD_COMPUTER, the default component id of a companion.
@@ -188,6 +192,12 @@ pub struct LinkStats {
     pub envelopes_delivered: u64,
     /// Coordination messages that did not fit any rule (chunk errors, beyond the window, from a lost peer).
     pub dropped: u64,
+    /// Vehicle-state frames sent (one per peer address).
+    pub states_sent: u64,
+    /// Vehicle states taken into the peer-state table.
+    pub states_received: u64,
+    /// Vehicle states ignored: from a peer not up yet, of an old epoch, or not newer than the last.
+    pub states_ignored: u64,
 }
 
 /// Why a send was refused.
@@ -260,6 +270,9 @@ pub struct PeerLink {
     transmits: VecDeque<Transmit>,
     events: VecDeque<LinkEvent>,
     stats: LinkStats,
+    peer_states: PeerStates,
+    states_changed: bool,
+    next_state_seq: u32,
 }
 
 impl PeerLink {
@@ -279,6 +292,9 @@ impl PeerLink {
             transmits: VecDeque::new(),
             events: VecDeque::new(),
             stats: LinkStats::default(),
+            peer_states: PeerStates::new(),
+            states_changed: false,
+            next_state_seq: 0,
         }
     }
 
@@ -340,6 +356,31 @@ impl PeerLink {
             self.send(now, *to, envelope)?;
         }
         Ok(targets.len())
+    }
+
+    /// Sends `state` once, unacknowledged, to every connected peer (one frame per address);
+    /// returns how many frames.
+    pub fn publish_state(&mut self, state: &VehicleState) -> usize {
+        let message = vehicle_state::encode(state, self.config.epoch, self.next_state_seq);
+        self.next_state_seq = self.next_state_seq.wrapping_add(1);
+        let mut destinations: Vec<SocketAddr> = self.peers.values().filter(|p| p.agent.is_some()).map(|p| p.addr).collect();
+        destinations.sort();
+        destinations.dedup();
+        for d in &destinations {
+            self.queue_frame(*d, &message);
+        }
+        self.stats.states_sent += destinations.len() as u64;
+        destinations.len()
+    }
+
+    /// The newest state of each connected peer agent, with its arrival time.
+    pub fn peer_states(&self) -> &PeerStates {
+        &self.peer_states
+    }
+
+    /// Whether [`PeerLink::peer_states`] changed since this was last asked.
+    pub fn take_states_changed(&mut self) -> bool {
+        std::mem::take(&mut self.states_changed)
     }
 
     /// Messages sent to `to` and not yet acknowledged, queued or in flight.
@@ -430,6 +471,7 @@ impl PeerLink {
                     p.last_heard = now;
                 }
             }
+            MavMessage::COORD_VEHICLE_STATE(state) => self.receive_state(now, sender, from, state),
             MavMessage::COORD_ACK(ack) => {
                 if (ack.target_system, ack.target_component) != (self.config.id.system_id, self.config.id.component_id) {
                     self.stats.not_for_us += 1;
@@ -460,6 +502,28 @@ impl PeerLink {
                 self.handle_reliable(now, sender, from, epoch, seq, message);
             }
         }
+    }
+
+    /// Takes a vehicle state into the table if it comes from a peer that is up and is newer.
+    fn receive_state(&mut self, now: Instant, sender: PeerId, from: SocketAddr, m: &COORD_VEHICLE_STATE_DATA) {
+        let Some(peer) = self.peers.get_mut(&sender).filter(|p| p.rx_epoch.is_none_or(|e| e == m.epoch)) else {
+            self.stats.states_ignored += 1;
+            return;
+        };
+        peer.last_heard = now;
+        peer.addr = from;
+        let Some(agent) = peer.agent.clone() else {
+            self.stats.states_ignored += 1;
+            return;
+        };
+        if !vehicle_state::replaces(self.peer_states.get(&agent), m.epoch, m.state_seq) {
+            self.stats.states_ignored += 1;
+            return;
+        }
+        let state = PeerState { state: vehicle_state::decode(m), epoch: m.epoch, seq: m.state_seq, arrived: now };
+        self.peer_states.insert(agent, state);
+        self.states_changed = true;
+        self.stats.states_received += 1;
     }
 
     /// Records that `sender` is alive at `from`, creating it (and greeting it) if new.
@@ -574,6 +638,11 @@ impl PeerLink {
     fn lose(&mut self, id: PeerId, reason: LossReason) {
         let Some(peer) = self.peers.remove(&id) else { return };
         tracing::warn!(peer = %id, agent = ?peer.agent, %reason, "peer lost");
+        if let Some(agent) = &peer.agent
+            && self.peer_states.remove(agent).is_some()
+        {
+            self.states_changed = true;
+        }
         self.lost.insert((id, peer.rx_epoch));
         self.events.push_back(LinkEvent::PeerLost { peer: id, agent: peer.agent, reason });
     }

@@ -7,7 +7,10 @@ use std::time::{Duration, Instant};
 
 use taems::gpgp::{Envelope, Message, ScheduleEntry};
 
+use super::dialect::MavMessage;
 use super::link::{LinkConfig, LinkEvent, LossReason, PeerId, PeerLink};
+use super::vehicle_state::{self, STALE_AFTER, VehicleState};
+use super::wire::{self, FrameOutcome, Signing};
 
 const A: usize = 0;
 const B: usize = 1;
@@ -208,4 +211,71 @@ fn signed_links_talk_and_refuse_an_unsigned_peer() {
     q.run_until(Duration::from_secs(5), |_| false);
     assert!(!q.up(A));
     assert!(q.links[A].stats().rejected_unsigned > 0);
+}
+
+fn state(x: f64) -> VehicleState {
+    VehicleState { position_m: Some(nalgebra::Vector3::new(x, 1.0, 0.0)), armed: true, ..VehicleState::default() }
+}
+
+#[test]
+fn vehicle_states_stream_unacknowledged_and_go_stale_on_the_fake_clock() {
+    let mut p = Pair::new(0.3, 0.1, 30, None);
+    assert!(p.run_until(Duration::from_secs(20), |p| p.up(A) && p.up(B)), "peers came up");
+    let ugv = p.links[A].peer_by_agent("ugv").expect("ugv");
+    assert!(p.run_until(Duration::from_secs(40), |p| p.links[A].unacknowledged(ugv) == 0), "the greeting acknowledged");
+    let retransmissions = p.links[A].stats().retransmissions;
+    // 20 Hz for 2 s over a link losing 30 %.
+    for k in 0..40 {
+        assert_eq!(p.links[A].publish_state(&state(f64::from(k))), 1, "one frame for the one peer");
+        assert_eq!(p.links[A].unacknowledged(ugv), 0, "states are not acknowledged");
+        for _ in 0..5 {
+            p.step();
+        }
+    }
+    p.run_until(p.now - p.start + Duration::from_millis(200), |_| false);
+    let stats = p.links[A].stats();
+    assert_eq!(stats.states_sent, 40);
+    assert_eq!(stats.retransmissions, retransmissions, "states are never retransmitted");
+    let got = p.links[B].stats().states_received;
+    assert!((15..40).contains(&got), "{got} of 40 states through 30 % loss");
+    let newest = p.links[B].peer_states()["uav"];
+    assert!(newest.state.position_m.is_some_and(|q| q.x >= 30.0), "{newest:?}");
+    assert!(p.links[B].peer_states().get("ugv").is_none(), "only peers' states");
+    // Stale exactly 1 s after it arrived, on the fake clock.
+    let at = |after_ms: u64| vehicle_state::fresh(p.links[B].peer_states(), "uav", newest.arrived + Duration::from_millis(after_ms), STALE_AFTER);
+    assert!(at(999).is_some());
+    assert!(at(1000).is_none());
+    // A lost peer's state is dropped with it.
+    p.alive[A] = false;
+    assert!(p.run_until(p.now - p.start + Duration::from_secs(10), |p| p.links[B].peers().is_empty()));
+    assert!(p.links[B].peer_states().is_empty());
+}
+
+#[test]
+fn vehicle_states_are_signed_with_the_link_and_refused_unsigned() {
+    let key = [5; 32];
+    let mut p = Pair::new(0.0, 0.0, 5, Some(key));
+    assert!(p.run_until(Duration::from_secs(5), |p| p.up(A) && p.up(B)));
+    while p.links[A].poll_transmit().is_some() {}
+    p.links[A].publish_state(&state(2.0));
+    let frame = p.links[A].poll_transmit().expect("a state frame");
+    let decoded = wire::decode_datagram(&frame.contents, Some(&Signing::new(key)));
+    assert!(
+        matches!(&decoded[..], [FrameOutcome::Accepted(d)] if d.signed && matches!(d.message, MavMessage::COORD_VEHICLE_STATE(_))),
+        "{decoded:?}"
+    );
+    let wrong = wire::decode_datagram(&frame.contents, Some(&Signing::new([6; 32])));
+    assert!(matches!(&wrong[..], [FrameOutcome::BadSignature { message_id: 61215, .. }]), "{wrong:?}");
+    // The same state unsigned, as the UAV: refused by B.
+    let unsigned = MavMessage::COORD_VEHICLE_STATE(match vehicle_state::encode(&state(3.0), 100, 99) {
+        MavMessage::COORD_VEHICLE_STATE(m) => m,
+        _ => unreachable!("a state"),
+    });
+    let header = mavlink::MavHeader { system_id: 1, component_id: 191, sequence: 0 };
+    let now = p.now;
+    p.links[B].handle_datagram(now, p.addrs[A], &wire::encode_frame(header, &unsigned, None));
+    assert!(p.links[B].peer_states().is_empty());
+    assert!(p.links[B].stats().rejected_unsigned > 0);
+    p.links[B].handle_datagram(now, p.addrs[A], &frame.contents);
+    assert_eq!(p.links[B].peer_states()["uav"].state, state(2.0));
 }

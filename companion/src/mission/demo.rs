@@ -156,11 +156,6 @@ pub fn run_demo(cfg: &DemoConfig, scenario: &Scenario, plan: &MissionPlan) -> an
         if i == 0 {
             c.args(["--goal", "valve"]);
         }
-        if v.kind == world::VehicleKind::Multicopter {
-            if let Some(j) = scenario.vehicles.iter().position(|w| w.kind == world::VehicleKind::Ugv) {
-                c.args(["--deck-from", &format!("udpout:127.0.0.1:{}", cfg.base_port as usize + 10 * j)]);
-            }
-        }
         let mut child = c.spawn().with_context(|| format!("starting the companion of {}", v.name))?;
         if let Some(out) = child.stdout.take() {
             let tx = tx.clone();

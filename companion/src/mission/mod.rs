@@ -10,6 +10,7 @@ pub mod plan;
 
 pub mod plots;
 pub mod run;
+pub mod team_state;
 
 use std::path::Path;
 

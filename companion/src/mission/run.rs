@@ -1,6 +1,8 @@
 //! One vehicle's part of the valve mission, inside `companion run`: its agent
 //! coordinates with the others over the coordination link, then runs the
 //! methods the agent starts, reporting progress, until every agent is done.
+//! Meanwhile it publishes its vehicle's state on the link, and the UAV follows the
+//! UGV's deck by the state the UGV's companion publishes (see [`super::team_state`]).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -20,6 +22,7 @@ use super::execute::MethodRunner;
 use super::geometry::default_plan_options;
 use super::plan::evaluator_on;
 use super::plots::{Phase, Track};
+use super::team_state::{self, Carriage};
 use crate::runtime::Companion;
 use crate::coordination::{AgentSession, CoordinationLink};
 use crate::primitives::DeckSource;
@@ -82,7 +85,9 @@ fn emit(json: bool, line: &ProgressLine) {
     }
 }
 
-/// Takes part in the mission until every agent is done (or it fails).
+/// Takes part in the mission until every agent is done (or it fails). `deck` (e.g. from
+/// the UGV's autopilot) overrides the UAV's deck source, which is otherwise the state the
+/// UGV's companion publishes.
 pub async fn run_mission(
     companion: &Companion,
     link: CoordinationLink,
@@ -107,6 +112,16 @@ pub async fn run_mission(
     // The coordination link retransmits itself; the agent only backs it up.
     let agent_config = AgentConfig { retransmit_s: 1.0, ..AgentConfig::default() };
     let agent = Agent::new(&name, tree, criteria, Box::new(evaluator), agent_config).map_err(|e| anyhow::anyhow!("agent {name}: {e}"))?;
+    let (carriage_tx, carriage_rx) = tokio::sync::watch::channel(Carriage::default());
+    let publisher = team_state::spawn_publisher(companion.vehicle.telemetry(), carriage_rx, link.state_publisher());
+    let deck = match (deck, spec.kind, scenario.first_of_kind(VehicleKind::Ugv)) {
+        (Some(d), _, _) => Some(d),
+        (None, VehicleKind::Multicopter, Some(ugv)) => {
+            tracing::info!(ugv = %ugv.name, "following the UGV's deck by the state its companion publishes");
+            Some(team_state::deck_source(link.peer_states(), &ugv.name, ugv.deck_height_m))
+        }
+        (None, _, _) => None,
+    };
     let mut session = AgentSession::new(agent, link);
     if options.initiator {
         session.start();
@@ -136,6 +151,7 @@ pub async fn run_mission(
                     session.agent_mut().abort(now, &format!("{name}: {label} failed: {e}"));
                     break Err(anyhow::anyhow!("{label} failed: {e}"));
                 }
+                carriage_tx.send_replace(Carriage::default());
                 let now = session.now_s();
                 session.agent_mut().method_finished(now, &label);
             }
@@ -159,6 +175,7 @@ pub async fn run_mission(
                         let now = session.now_s();
                         session.agent_mut().method_started(now, &label);
                         running = Some((label.clone(), behaviour, vehicle_time(companion)));
+                        carriage_tx.send_replace(Carriage { carrying: matches!(behaviour, Behaviour::Carry | Behaviour::SetDown), carried: label.ends_with("_carried") });
                         emit(options.progress_json, &ProgressLine { vehicle: name.clone(), stage: None, method: Some(method_name.clone()), primitive: Some(behaviour.phase_name().into()), percent: Some(0.0) });
                         let (runner, tx, vehicle, json) = (runner.clone(), done_tx.clone(), name.clone(), options.progress_json);
                         tokio::spawn(async move {
@@ -185,6 +202,7 @@ pub async fn run_mission(
     // Let the last acknowledgements and progress messages go out.
     let _ = session.link().flush(Duration::from_secs(2)).await;
     sampler.abort();
+    publisher.abort();
     let t = companion.vehicle.snapshot();
     report.track = track.lock().map(|t| t.clone()).unwrap_or_default();
     report.measured_energy = t.energy;

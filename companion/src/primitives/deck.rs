@@ -2,6 +2,7 @@
 //! (gripping the UGV), taking off from it, and setting the UGV down again.
 
 use nalgebra::Vector3;
+use tokio::sync::watch;
 
 use super::flight::{arm_and_take_off, climb, first_position, wait_landed};
 use super::{Ctx, DeckSource, PrimitiveError, limits};
@@ -17,6 +18,8 @@ const LINE_UP_TOLERANCE_M: f64 = 0.2;
 const SET_DOWN_TOLERANCE_M: f64 = 0.1;
 /// The line-up must hold this long (vehicle time), so a moving deck is followed first.
 const LINE_UP_HOLD_S: f64 = 1.0;
+/// Vehicle seconds the UAV holds for an unknown (stale) deck position before giving up.
+const DECK_UNKNOWN_PATIENCE_S: f64 = 60.0;
 
 fn now_s(t: &Telemetry) -> f64 {
     t.vehicle_time_s().unwrap_or(0.0)
@@ -36,24 +39,84 @@ async fn keep_armed_on_ground(ctx: &Ctx) {
     }
 }
 
-/// Tracks the deck from above, then lands on it.
+/// Tracks the deck from above, then lands on it. While the deck's position is unknown
+/// (a stale source) the UAV holds where it is, above the deck, and goes on once it is
+/// known again; a descent interrupted so lines up again first.
 pub(super) async fn land_on_deck(ctx: &Ctx, mut deck: DeckSource, ugv_radius_m: f64) -> Result<(), PrimitiveError> {
-    let t = first_position(ctx).await?;
+    first_position(ctx).await?;
     keep_armed_on_ground(ctx).await;
-    ctx.vehicle.action().set_offboard_mode().await?;
+    let mut deck_open = true;
+    loop {
+        line_up(ctx, &mut deck, &mut deck_open).await?;
+        // Phase 2: land; the autopilot reports ON_GROUND when it touches the deck.
+        let from_z = ctx.vehicle.snapshot().position_m().map(|p| p.z).unwrap_or(LINE_UP_ABOVE_DECK_M);
+        ctx.vehicle.action().land().await?;
+        let landed = tokio::select! {
+            t = wait_landed(ctx, from_z, "descending onto the deck") => t?,
+            () = deck_unknown(&mut deck) => {
+                tracing::warn!("the deck's position went stale during the descent: holding above the deck");
+                continue;
+            }
+        };
+        let here = landed.position_m().unwrap_or_default();
+        let top = deck.borrow().unwrap_or(here);
+        let off = horizontal(here - top);
+        if off > ugv_radius_m || here.z < top.z - 0.2 {
+            return Err(PrimitiveError::Failed(format!(
+                "landed {off:.2} m from the deck's centre at height {:.2} m (deck top {:.2} m): not on the deck",
+                here.z, top.z
+            )));
+        }
+        return Ok(());
+    }
+}
+
+/// Resolves once the deck source holds no position (never if it closed holding one).
+async fn deck_unknown(deck: &mut DeckSource) {
+    if deck.wait_for(Option::is_none).await.is_err() {
+        std::future::pending::<()>().await;
+    }
+}
+
+/// Phase 1: follows the deck from above until lined up and steady. While the source holds
+/// no position the UAV holds where it is (for at most [`DECK_UNKNOWN_PATIENCE_S`]). A source
+/// that closed holding a position is a deck that does not move; one that closed empty ended.
+async fn line_up(ctx: &Ctx, deck: &mut DeckSource, deck_open: &mut bool) -> Result<(), PrimitiveError> {
     let setpoints = ctx.vehicle.setpoints();
     let mut rx = ctx.vehicle.telemetry();
-    let start_dist = deck.borrow().map(|d| (d - t.position_m().unwrap_or(d)).norm()).unwrap_or(1.0).max(0.5);
+    let t = rx.borrow().clone();
+    let start = t.position_m().ok_or_else(|| PrimitiveError::Precondition("no position".into()))?;
+    // Stop where it is first (e.g. descending in the autopilot's land mode), then follow.
+    setpoints.position(start).await?;
+    ctx.vehicle.action().set_offboard_mode().await?;
+    let start_dist = deck.borrow().map(|d| (d - start).norm()).unwrap_or(1.0).max(0.5);
     let mut lined_up_since: Option<f64> = None;
+    let mut unknown_since: Option<f64> = None;
     let mut best = f64::INFINITY;
     let mut best_at = now_s(&t);
-    // Phase 1: follow the deck from above until lined up and steady.
     loop {
         let t = rx.borrow_and_update().clone();
         let here = t.position_m().ok_or_else(|| PrimitiveError::Precondition("no position".into()))?;
         let Some(top) = *deck.borrow_and_update() else {
-            return Err(PrimitiveError::Precondition("the deck's position is unknown".into()));
+            if !*deck_open {
+                return Err(PrimitiveError::Failed("the deck position source ended".into()));
+            }
+            let since = *unknown_since.get_or_insert_with(|| {
+                tracing::warn!("the deck's position is unknown (stale): holding");
+                now_s(&t)
+            });
+            ctx.report(0.0, "holding: the deck's position is stale");
+            lined_up_since = None;
+            if now_s(&t) - since > DECK_UNKNOWN_PATIENCE_S {
+                return Err(PrimitiveError::Stalled { phase: "waiting for the deck's position", after_s: DECK_UNKNOWN_PATIENCE_S });
+            }
+            wait_either(&mut rx, deck, deck_open).await?;
+            continue;
         };
+        if unknown_since.take().is_some() {
+            tracing::info!("the deck's position is known again: lining up");
+            (best, best_at) = (f64::INFINITY, now_s(&t));
+        }
         let above = top + Vector3::new(0.0, 0.0, LINE_UP_ABOVE_DECK_M);
         setpoints.position(above).await?;
         let err = above - here;
@@ -61,7 +124,7 @@ pub(super) async fn land_on_deck(ctx: &Ctx, mut deck: DeckSource, ugv_radius_m: 
         if horizontal(err) <= LINE_UP_TOLERANCE_M && err.z.abs() <= 0.4 {
             let since = *lined_up_since.get_or_insert(now_s(&t));
             if now_s(&t) - since >= LINE_UP_HOLD_S {
-                break;
+                return Ok(());
             }
         } else {
             lined_up_since = None;
@@ -72,26 +135,18 @@ pub(super) async fn land_on_deck(ctx: &Ctx, mut deck: DeckSource, ugv_radius_m: 
         } else if now_s(&t) - best_at > limits::STALL_S {
             return Err(PrimitiveError::Stalled { phase: "lining up above the deck", after_s: limits::STALL_S });
         }
-        tokio::select! {
-            r = rx.changed() => r.map_err(|_| VehicleError::Closed)?,
-            r = deck.changed() => r.map_err(|_| PrimitiveError::Failed("the deck position source ended".into()))?,
-        }
-        if rx.borrow().link == crate::vehicle::LinkState::Lost {
-            return Err(VehicleError::LinkLost.into());
-        }
+        wait_either(&mut rx, deck, deck_open).await?;
     }
-    // Phase 2: land; the autopilot reports ON_GROUND when it touches the deck.
-    let from_z = ctx.vehicle.snapshot().position_m().map(|p| p.z).unwrap_or(LINE_UP_ABOVE_DECK_M);
-    ctx.vehicle.action().land().await?;
-    let t = wait_landed(ctx, from_z, "descending onto the deck").await?;
-    let here = t.position_m().unwrap_or_default();
-    let top = deck.borrow().unwrap_or(here);
-    let off = horizontal(here - top);
-    if off > ugv_radius_m || here.z < top.z - 0.2 {
-        return Err(PrimitiveError::Failed(format!(
-            "landed {off:.2} m from the deck's centre at height {:.2} m (deck top {:.2} m): not on the deck",
-            here.z, top.z
-        )));
+}
+
+/// Waits for new telemetry or a new deck position (noting when the deck source closes).
+async fn wait_either(rx: &mut watch::Receiver<Telemetry>, deck: &mut DeckSource, deck_open: &mut bool) -> Result<(), PrimitiveError> {
+    tokio::select! {
+        r = rx.changed() => r.map_err(|_| VehicleError::Closed)?,
+        r = deck.changed(), if *deck_open => *deck_open = r.is_ok(),
+    }
+    if rx.borrow().link == crate::vehicle::LinkState::Lost {
+        return Err(VehicleError::LinkLost.into());
     }
     Ok(())
 }

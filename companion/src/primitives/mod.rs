@@ -25,8 +25,10 @@ use crate::vehicle::{LandedState, LinkState, Telemetry, Vehicle, VehicleError};
 pub use deck::LINE_UP_ABOVE_DECK_M;
 pub use follow::PathTracker;
 
-/// A deck position source: the top of the UGV's deck in ENU, as last known
-/// (from the UGV's telemetry or from the peer companion).
+/// A deck position source: the top of the UGV's deck in ENU (from the UGV's telemetry
+/// or from the state the UGV's companion publishes). `None` while the position is unknown
+/// or stale: the deck landing then holds above the deck. A source that closed holding a
+/// position is a deck that stays there; one that closed holding none has ended.
 pub type DeckSource = watch::Receiver<Option<Vector3<f64>>>;
 
 /// What to do. Paths are ENU waypoints from the planner, starting near the vehicle.
