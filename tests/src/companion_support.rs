@@ -99,3 +99,12 @@ pub fn companion(port: u16, name: &str, sysid: u8, tlog: Option<&Path>) -> Compa
     };
     Companion::start(config).expect("the companion starts")
 }
+
+/// [`companion`], once its autopilot answers and its position in the world is known
+/// (bounded waits; panics otherwise).
+pub async fn connected(port: u16, name: &str, sysid: u8, tlog: Option<&Path>) -> Companion {
+    let c = companion(port, name, sysid, tlog);
+    c.vehicle.wait_connected(Duration::from_secs(30)).await.expect("the SITL's autopilot answers");
+    c.vehicle.wait_for("a local position", Duration::from_secs(30), |t| t.local.is_some()).await.expect("local position");
+    c
+}

@@ -7,7 +7,7 @@ use std::time::Duration;
 use companion::primitives::{Executor, Primitive, PrimitiveError};
 use companion::vehicle::{LandedState, LinkState, Telemetry, Vehicle, VehicleError};
 use companion::runtime::Companion;
-use mission_tests::companion_support::{LossyRelay, companion};
+use mission_tests::companion_support::{LossyRelay, connected};
 use mission_tests::sitl::Sitl;
 use nalgebra::Vector3;
 use tokio::sync::watch;
@@ -15,13 +15,6 @@ use world::{PlanOptions, RobotKind, Scenario, World};
 
 /// Every test is bounded in wall time.
 const TEST_BUDGET: Duration = Duration::from_secs(240);
-
-async fn connected(port: u16, name: &str, sysid: u8, tlog: Option<&std::path::Path>) -> Companion {
-    let c = companion(port, name, sysid, tlog);
-    c.vehicle.wait_connected(Duration::from_secs(30)).await.expect("the SITL's autopilot answers");
-    c.vehicle.wait_for("a local position", Duration::from_secs(30), |t| t.local.is_some()).await.expect("local position");
-    c
-}
 
 fn plan(kind: RobotKind, from: Vector3<f64>, to: Vector3<f64>) -> Vec<Vector3<f64>> {
     let world = World::new(&Scenario::builtin());

@@ -10,7 +10,7 @@ use companion::mission::team_state::{Carriage, deck_source, spawn_publisher};
 use companion::primitives::{DeckSource, Primitive, Progress};
 use companion::runtime::Companion;
 use companion::vehicle::{LandedState, Vehicle};
-use mission_tests::companion_support::companion;
+use mission_tests::companion_support::connected;
 use mission_tests::coordination::link;
 use mission_tests::sitl::Sitl;
 use tokio::sync::watch;
@@ -21,13 +21,6 @@ use world::Scenario;
 const TEST_BUDGET: Duration = Duration::from_secs(180);
 /// How long the UAV must be seen holding while the state is stale.
 const HOLD_CHECK: Duration = Duration::from_secs(3);
-
-async fn connected(port: u16, name: &str, sysid: u8) -> Companion {
-    let c = companion(port, name, sysid, None);
-    c.vehicle.wait_connected(Duration::from_secs(30)).await.expect("the SITL's autopilot answers");
-    c.vehicle.wait_for("a local position", Duration::from_secs(30), |t| t.local.is_some()).await.expect("local position");
-    c
-}
 
 fn start_publishing(ugv: &Companion, link: &CoordinationLink) -> JoinHandle<()> {
     spawn_publisher(ugv.vehicle.telemetry(), watch::channel(Carriage::default()).1, link.state_publisher())
@@ -67,8 +60,8 @@ async fn a_stale_ugv_state_holds_the_uav_above_the_deck_until_it_is_fresh_again(
         let ugv_spec = scenario.vehicle("ugv").expect("ugv").clone();
         let deck_top = ugv_spec.start.z + ugv_spec.deck_height_m;
         let sitl = Sitl::start(33760, 1.0, &[]);
-        let uav = connected(sitl.port(0), "uav", 1).await;
-        let ugv = connected(sitl.port(1), "ugv", 2).await;
+        let uav = connected(sitl.port(0), "uav", 1, None).await;
+        let ugv = connected(sitl.port(1), "ugv", 2, None).await;
         let mut ugv_link = link("ugv", 2, vec![], None).await;
         let mut uav_link = link("uav", 1, vec![ugv_link.local_addr()], None).await;
         uav_link.wait_for_agents(&["ugv"], Duration::from_secs(10)).await.expect("ugv up");
