@@ -10,6 +10,7 @@
 pub mod collision;
 pub mod cost;
 pub mod frame;
+pub mod generate;
 pub mod lift;
 pub mod path_query;
 pub mod plan;

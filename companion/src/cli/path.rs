@@ -81,9 +81,26 @@ pub fn main(args: PathArgs) -> ExitCode {
     };
     match path_query::run(&scenario, &request) {
         Ok(report) => {
+            let p = &report.path;
             match args.format {
-                Format::Json => println!("{}", report.to_json()),
-                Format::Text => print!("{}", report.to_text()),
+                Format::Json => {
+                    // The shared report, with whether the length is proven shortest and the bracket's lower end.
+                    let mut json: serde_json::Value = serde_json::from_str(&report.to_json()).unwrap_or_default();
+                    if let Some(o) = json.as_object_mut() {
+                        o.insert("optimal".into(), p.optimal.into());
+                        o.insert("lower_bound_m".into(), p.lower_bound_m.into());
+                    }
+                    println!("{json}");
+                }
+                Format::Text => {
+                    print!("{}", report.to_text());
+                    let gap = 100.0 * (p.length_m / p.lower_bound_m.max(1e-12) - 1.0);
+                    if p.optimal {
+                        println!("proven shortest");
+                    } else {
+                        println!("not proven shortest: {:.3} m <= shortest <= {:.3} m (at most {gap:.2} % over)", p.lower_bound_m, p.length_m);
+                    }
+                }
             }
             ExitCode::SUCCESS
         }

@@ -9,7 +9,7 @@ use world::collision::RobotKind;
 use world::cost::{manipulation_cost, motion_cost, Manipulation, MotionMode};
 use world::lift::carry_hop;
 use world::trajectory::Trajectory;
-use world::{plan_path, PlanOptions, World};
+use world::{plan_path, PlanOptions, PlannedPath, World};
 
 use super::geometry::{MissionGeometry, TAKE_OFF_HEIGHT_M};
 
@@ -172,7 +172,7 @@ impl Coster<'_> {
                 self.fly(vec![g.above_deck(ugv_point(at)), on])
             }
             PositionAtValve => {
-                let path = plan_path(self.world, RobotKind::Uav, g.on_deck(g.ugv_goal), g.grip_point, &self.options)?;
+                let path = self.plan(RobotKind::Uav, g.on_deck(g.ugv_goal), g.grip_point)?;
                 self.fly(path.waypoints)
             }
             Carry => {
@@ -191,7 +191,7 @@ impl Coster<'_> {
                     DriveLeg::ToPickUp => (from, lift()?.pick_up),
                     DriveLeg::FromSetDownToGoal => (lift()?.set_down, g.ugv_goal),
                 };
-                let path = plan_path(self.world, RobotKind::UgvWithRider, a, b, &self.options)?;
+                let path = self.plan(RobotKind::UgvWithRider, a, b)?;
                 self.motion(path.waypoints, MotionMode::Alone, &g.ugv)
             }
         }
@@ -213,9 +213,34 @@ impl Coster<'_> {
             start = Vector3::new(from.x, from.y, from.z.max(0.0) + TAKE_OFF_HEIGHT_M);
             path.push(start);
         }
-        let planned = plan_path(self.world, RobotKind::Uav, start, to, &self.options)?;
+        let planned = self.plan(RobotKind::Uav, start, to)?;
         path.extend(planned.waypoints.into_iter().skip(1));
         Ok(path)
+    }
+
+    /// A planned path, from the process's cache when the same world, robot,
+    /// points and options were planned before: the mission asks the same
+    /// questions at every stage (coordination, ratings, reasons, the final legs)
+    /// and from every agent's evaluator, and each plan may take its whole budget.
+    pub fn plan(&self, kind: RobotKind, from: Vector3<f64>, to: Vector3<f64>) -> Result<PlannedPath, world::PlanError> {
+        type Key = (u64, RobotKind, [u64; 6], String);
+        static CACHE: std::sync::Mutex<Option<std::collections::HashMap<Key, Result<PlannedPath, world::PlanError>>>> = std::sync::Mutex::new(None);
+        /// Plans kept before the cache starts afresh.
+        const MOST: usize = 4096;
+        let bits = [from.x, from.y, from.z, to.x, to.y, to.z].map(f64::to_bits);
+        let key: Key = (self.world.fingerprint(), kind, bits, format!("{:?}", self.options));
+        if let Some(hit) = CACHE.lock().ok().and_then(|c| c.as_ref().and_then(|m| m.get(&key).cloned())) {
+            return hit;
+        }
+        let planned = plan_path(self.world, kind, from, to, &self.options);
+        if let Ok(mut cache) = CACHE.lock() {
+            let map = cache.get_or_insert_with(Default::default);
+            if map.len() >= MOST {
+                map.clear();
+            }
+            map.insert(key, planned.clone());
+        }
+        planned
     }
 
     fn fly(&self, waypoints: Vec<Vector3<f64>>) -> Result<Costing, CostingError> {

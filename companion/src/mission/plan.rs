@@ -9,6 +9,7 @@ use serde::Serialize;
 use taems::dtc::Criteria;
 use taems::gpgp::Evaluator;
 use taems::sim::{BusConfig, RatedAlternative, Report};
+use taems::qaf::Qaf;
 use taems::Tree;
 use world::{PlanOptions, Scenario, World};
 
@@ -25,6 +26,48 @@ pub struct MissionPlan {
     /// Each vehicle's planned motions for the chosen plan, one leg each, in schedule order (local ENU).
     #[serde(skip)]
     pub paths: BTreeMap<String, Vec<Leg>>,
+    /// The alternatives that cannot be done, each with the reason.
+    pub impossible: Vec<Impossible>,
+}
+
+/// An alternative (a child of a task that chooses among its children) that
+/// cannot be done, and why: its first method that cannot, with the planner's
+/// or the geometry's reason.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Impossible {
+    /// The chosen child's label, e.g. `ride_and_lift`.
+    pub alternative: String,
+    /// The task that chooses it, e.g. `reach_valve`.
+    pub task: String,
+    /// The method that cannot be done.
+    pub method: String,
+    pub why: String,
+}
+
+/// Every alternative of `tree` some method of which its agent cannot do, with
+/// the reason (each agent's evaluator, from its vehicle's start, asked in turn).
+pub fn impossible_alternatives(scenario: &Scenario, tree: &Tree, options: &PlanOptions, geometry: &MissionGeometry) -> Result<Vec<Impossible>, MissionError> {
+    let mut evaluators: BTreeMap<String, VehicleEvaluator> = BTreeMap::new();
+    for agent in &tree.agents {
+        let v = scenario.vehicle(agent).ok_or_else(|| no_vehicle(scenario, tree, agent))?;
+        evaluators.insert(agent.clone(), evaluator_on(scenario, agent, v.start, options, geometry));
+    }
+    let mut out = Vec::new();
+    let choosing = (0..tree.nodes.len()).map(taems::NodeId).filter(|&id| matches!(tree.qaf(id), Some(Qaf::Max | Qaf::ExactlyOne | Qaf::Last)));
+    for task in choosing {
+        for &child in tree.children(task) {
+            let why = tree.methods_under(child).into_iter().find_map(|m| {
+                let label = tree.label(m);
+                let agent = tree.method(m)?.agents.iter().find(|a| evaluators.contains_key(*a))?;
+                let why = evaluators.get_mut(agent)?.why_not(label)?;
+                Some((label.to_string(), why))
+            });
+            if let Some((method, why)) = why {
+                out.push(Impossible { alternative: tree.label(child).to_string(), task: tree.label(task).to_string(), method, why });
+            }
+        }
+    }
+    Ok(out)
 }
 
 /// One evaluator per agent of `tree`, each from its vehicle of `scenario`, at its start.
@@ -99,7 +142,8 @@ pub fn plan(scenario: &Scenario, tree: &Tree, criteria: &Criteria, options: &Pla
         taems::sim::rate_alternatives(tree, &stats, criteria, 256).map_err(|e| MissionError::Coordination(e.to_string()))?;
     report.alternatives = Some(rated);
     let paths = planned_paths(scenario, &report, options, &geometry)?;
-    Ok(MissionPlan { report, paths })
+    let impossible = impossible_alternatives(scenario, tree, options, &geometry)?;
+    Ok(MissionPlan { report, paths, impossible })
 }
 
 /// One planned motion's waypoints (local ENU).
@@ -157,6 +201,9 @@ pub fn to_text(plan: &MissionPlan) -> String {
             s.push_str(&format!("  {:<60} cost {:>9.1}  duration {:>7.1} s  quality {:.2}\n", describe_alternative(&a.alternative), a.cost, a.duration, a.quality));
         }
     }
+    for i in &plan.impossible {
+        s.push_str(&format!("impossible: {} -> {}: {}: {}\n", i.task, i.alternative, i.method, i.why));
+    }
     for (title, schedules) in [("initial", &r.initial), ("final", &r.final_)] {
         for (agent, entries) in schedules {
             let tuples: Vec<String> = entries.iter().map(|e| format!("({}, {}, {})", e.name, trim(e.start_s), trim(e.end_s))).collect();
@@ -207,6 +254,31 @@ mod tests {
         let ride = all.iter().find(|a| a.alternative.get("reach_valve").map(String::as_str) == Some("ride_all_the_way")).unwrap();
         assert!(ride.cost > 147.6 && ride.cost < 300.0, "{}", ride.cost);
         assert!(p.paths["ugv"].iter().map(Vec::len).sum::<usize>() >= 2);
+    }
+
+    #[test]
+    fn an_impossible_alternative_is_named_with_its_reason_in_text_and_json() {
+        // A crate beside the pick-up point in front of the pipeline: the UAV
+        // cannot lift the UGV there, so ride_and_lift is impossible.
+        let text = format!(
+            "{}\n[[obstacle]]\nname = \"crate_near_pickup\"\nshape = \"box\"\nmin = [13.0, 3.7, 0.0]\nmax = [14.0, 5.0, 3.0]\n",
+            world::scenario::VALVE_YARD_TOML
+        );
+        let scenario = Scenario::parse(&text, "near_pickup.toml").unwrap();
+        let tree = super::super::load_mission(None).unwrap();
+        let criteria = super::super::load_criteria(None).unwrap();
+        let p = plan(&scenario, &tree, &criteria, &default_plan_options()).unwrap();
+        let lift = p.impossible.iter().find(|i| i.alternative == "ride_and_lift").unwrap_or_else(|| panic!("{}", to_text(&p)));
+        assert_eq!(lift.task, "reach_valve");
+        assert!(lift.why.contains("crate_near_pickup"), "{}", lift.why);
+        assert!(to_text(&p).contains("impossible: reach_valve -> ride_and_lift: "), "{}", to_text(&p));
+        let json = serde_json::to_value(&p).unwrap();
+        let listed = json["impossible"].as_array().unwrap();
+        assert!(listed.iter().any(|i| i["alternative"] == "ride_and_lift" && i["why"].as_str().is_some_and(|w| w.contains("crate_near_pickup"))), "{json}");
+        // The other two are still rated, and none of them is listed as impossible.
+        assert_eq!(p.report.alternatives.as_ref().unwrap().len(), 2);
+        let (_, plain) = chosen(&[]);
+        assert!(plain.impossible.is_empty(), "{:?}", plain.impossible);
     }
 
     #[test]

@@ -4,7 +4,14 @@
 //! ```text
 //! cargo run --release -p world --bin planner_bench -- [--scenario FILE] [--budgets 0.01,0.05,0.2,1,5]
 //!     [--seeds 3] [--ompl native|python|none] [--python PATH]
+//! cargo run --release -p world --bin planner_bench -- --yards 100,300,1000,3000 [--yard-seed 1]
+//!     [--budgets 0.05,0.2,1] [--best-budget 30] [--ompl native,python]
 //! ```
+//! With `--yards`, each size is a random yard from `world::generate` (seeded),
+//! written as a scenario file the peer scripts read, and the UAV's lifted start
+//! to the grip point is planned by ours and by OMPL (native C++ and the Python
+//! bindings) in one run; every path is re-checked by `yards::check_path`, which
+//! uses the scenario's own analytic distances, not the collision model.
 //! OMPL runs through the peer scripts in `../shared/bench` (relative to the
 //! repository): `ompl_native.py` (C++ OMPL, `apt-get install libompl-dev ...`)
 //! or `ompl_bench.py` (OMPL's Python bindings, `pip install ompl numpy` in a
@@ -22,6 +29,9 @@ use world::lift::{first_obstacle_on_line, LIFT_STANDOFF_M};
 use world::plan::{plan_path, PlanOptions};
 use world::{RobotKind, Scenario, VehicleKind, World};
 
+#[path = "planner_bench/yards.rs"]
+mod yards;
+
 const USAGE: &str = "\
 planner_bench: our planners next to OMPL's on a scenario (default: the reference yard),
 same start, goal and budget, in one run.
@@ -31,7 +41,13 @@ Usage: planner_bench [--scenario FILE] [--budgets 0.01,0.05,0.2,1,5] [--seeds 3]
 
   --ompl native   C++ OMPL through the shared bench's ompl_native.py (default)
   --ompl python   OMPL's Python bindings through ompl_bench.py (--python picks the interpreter)
-  --ompl none     our planners only";
+  --ompl none     our planners only
+
+  --yards N,N,..  random yards of N obstacles instead of the scenario (see the file's note);
+                  --ompl may then name both peers: native,python
+  --yard-seed S   the yards' seed (default 1)
+  --best-budget S OMPL's long run for the best known length (default 30 s; 0 to skip)
+  --clearance M   extra clearance of the yard problems (default 0)";
 
 struct Args {
     scenario: PathBuf,
@@ -39,6 +55,10 @@ struct Args {
     seeds: u64,
     ompl: String,
     python: String,
+    yards: Vec<usize>,
+    yard_seed: u64,
+    best_budget_s: f64,
+    clearance_m: f64,
 }
 
 fn repo_root() -> PathBuf {
@@ -55,6 +75,10 @@ fn parse_args() -> Result<Args> {
             let venv = repo_root().join("target/bench-venv/bin/python");
             if venv.exists() { venv.display().to_string() } else { "python3".into() }
         },
+        yards: Vec::new(),
+        yard_seed: 1,
+        best_budget_s: 30.0,
+        clearance_m: 0.0,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -65,6 +89,10 @@ fn parse_args() -> Result<Args> {
             "--seeds" => a.seeds = value()?.parse().context("--seeds: a count")?,
             "--ompl" => a.ompl = value()?,
             "--python" => a.python = value()?,
+            "--yards" => a.yards = value()?.split(',').map(|s| s.trim().parse::<usize>().context("--yards: obstacle counts, comma-separated")).collect::<Result<_>>()?,
+            "--yard-seed" => a.yard_seed = value()?.parse().context("--yard-seed: a number")?,
+            "--best-budget" => a.best_budget_s = value()?.parse().context("--best-budget: seconds")?,
+            "--clearance" => a.clearance_m = value()?.parse().context("--clearance: metres")?,
             "--help" | "-h" => {
                 println!("{USAGE}");
                 std::process::exit(0);
@@ -143,6 +171,9 @@ fn med(row: &serde_json::Value, key: &str) -> Option<f64> {
 
 fn main() -> Result<()> {
     let args = parse_args()?;
+    if !args.yards.is_empty() {
+        return yards::run(&args);
+    }
     let scenario = Scenario::load(&args.scenario)?;
     let world = World::new(&scenario);
     println!("planner bench on {} ({} seeds; OMPL: {})\n", args.scenario.display(), args.seeds, args.ompl);

@@ -16,6 +16,11 @@ pub(crate) fn to_parry(v: Vector3<f64>) -> Vector {
     Vector::new(v.x as Real, v.y as Real, v.z as Real)
 }
 
+/// A parry vector back in the crate's type.
+pub(crate) fn from_parry(v: Vector) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+
 /// A pure translation to `p`.
 pub(crate) fn pose_at(p: Vector3<f64>) -> Pose {
     Pose::from_translation(to_parry(p))

@@ -117,7 +117,8 @@ pub struct Robot {
 
 impl std::fmt::Debug for Robot {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Robot").field("kind", &self.kind).field("body_lo", &self.body_lo).field("body_hi", &self.body_hi).finish()
+        let parts: Vec<_> = self.parts.iter().map(|p| (p.offset, p.solid)).collect();
+        f.debug_struct("Robot").field("kind", &self.kind).field("body_lo", &self.body_lo).field("body_hi", &self.body_hi).field("parts", &parts).finish()
     }
 }
 

@@ -11,7 +11,7 @@ use parry3d::math::Pose;
 use parry3d::shape::{Cuboid, Cylinder, SharedShape};
 
 use super::column::ClosedForm;
-use super::convert::{aabb, pose_along, pose_at, to_parry, Real};
+use super::convert::{aabb, from_parry, pose_along, pose_at, to_parry, Real};
 use super::robot::{Part, Robot, RobotError, RobotKind, Solid};
 use crate::scenario::{Bounds, Obstacle, Scenario, Shape};
 
@@ -41,6 +41,10 @@ pub struct World {
     bodies: Vec<Body>,
     bvh: Bvh,
     robots: Vec<Robot>,
+    /// Ignore the tree and test every obstacle (see [`World::brute_force`]).
+    brute_force: bool,
+    /// A hash of the bounds and the obstacles (see [`World::fingerprint`]).
+    fingerprint: u64,
 }
 
 impl std::fmt::Debug for World {
@@ -100,7 +104,29 @@ impl World {
             .collect();
         let leaves: Vec<Aabb> = bodies.iter().map(|b| aabb(b.lo, b.hi)).collect();
         let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &leaves);
-        World { bounds, bodies, bvh, robots: Vec::new() }
+        let fingerprint = {
+            use std::hash::{Hash, Hasher};
+            let mut h = std::collections::hash_map::DefaultHasher::new();
+            format!("{bounds:?}").hash(&mut h);
+            for o in obstacles {
+                format!("{:?}", o.shape).hash(&mut h);
+            }
+            h.finish()
+        };
+        World { bounds, bodies, bvh, robots: Vec::new(), brute_force: false, fingerprint }
+    }
+
+    /// A hash of the bounds and the obstacles' solids, with the robots' bodies:
+    /// two worlds with the same fingerprint answer every query alike (for caches
+    /// of planned paths).
+    pub fn fingerprint(&self) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        self.fingerprint.hash(&mut h);
+        for r in &self.robots {
+            format!("{r:?}{:?}", r.reach()).hash(&mut h);
+        }
+        h.finish()
     }
 
     pub fn bounds(&self) -> &Bounds {
@@ -119,10 +145,36 @@ impl World {
 
     /// Indices of the obstacles whose boxes meet `lo..hi`, in scenario order.
     fn candidates(&self, lo: Vector3<f64>, hi: Vector3<f64>) -> Vec<usize> {
+        if self.brute_force {
+            return (0..self.bodies.len()).collect();
+        }
         let query = aabb(lo, hi).loosened(1e-3);
         let mut ids: Vec<usize> = self.bvh.intersect_aabb(&query).map(|i| i as usize).collect();
         ids.sort_unstable();
         ids
+    }
+
+    /// Indices of the obstacles whose boxes a box `lo..hi` (relative to the
+    /// moving point) meets while its point moves from `a` to `b`, in scenario
+    /// order: the tree is walked down only where the swept box reaches (a
+    /// segment-against-grown-box slab test per node), so a long diagonal motion
+    /// costs the obstacles along it, not every one under its bounding box.
+    fn swept_candidates(&self, a: Vector3<f64>, b: Vector3<f64>, lo: Vector3<f64>, hi: Vector3<f64>) -> Vec<usize> {
+        if self.brute_force {
+            return (0..self.bodies.len()).collect();
+        }
+        let pad = Vector3::repeat(1e-3);
+        let meets = |node_lo: Vector3<f64>, node_hi: Vector3<f64>| segment_meets_box(a, b, node_lo - hi - pad, node_hi - lo + pad);
+        let mut ids: Vec<usize> = self.bvh.leaves(|node| meets(from_parry(node.mins()), from_parry(node.maxs()))).map(|i| i as usize).collect();
+        ids.sort_unstable();
+        ids
+    }
+
+    /// The same world answering every query by testing every obstacle (no
+    /// index): what the indexed queries are compared with.
+    pub fn brute_force(mut self) -> World {
+        self.brute_force = true;
+        self
     }
 
     /// Whether `robot` at `p` is within reach and at least `clearance_m` from every obstacle.
@@ -151,9 +203,7 @@ impl World {
         // The reach is a box, so it holds all along once it holds at both ends.
         let c = clearance_m.max(0.0);
         let (lo, hi) = robot.body_box();
-        let sweep_lo = a.inf(&b) + lo - Vector3::repeat(c);
-        let sweep_hi = a.sup(&b) + hi + Vector3::repeat(c);
-        for body in self.candidates(sweep_lo, sweep_hi).into_iter().map(|i| &self.bodies[i]) {
+        for body in self.swept_candidates(a, b, lo - Vector3::repeat(c), hi + Vector3::repeat(c)).into_iter().map(|i| &self.bodies[i]) {
             for part in robot.parts() {
                 let clear = match part.solid {
                     // The distance from a moving point to a convex solid is convex in
@@ -205,6 +255,27 @@ impl World {
         }
         best
     }
+}
+
+/// Whether the segment `a`–`b` meets the closed box `lo..hi` (slab test).
+fn segment_meets_box(a: Vector3<f64>, b: Vector3<f64>, lo: Vector3<f64>, hi: Vector3<f64>) -> bool {
+    let d = b - a;
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for i in 0..3 {
+        if d[i].abs() < 1e-300 {
+            if a[i] < lo[i] || a[i] > hi[i] {
+                return false;
+            }
+        } else {
+            let (ta, tb) = ((lo[i] - a[i]) / d[i], (hi[i] - a[i]) / d[i]);
+            t0 = t0.max(ta.min(tb));
+            t1 = t1.min(ta.max(tb));
+            if t0 > t1 {
+                return false;
+            }
+        }
+    }
+    true
 }
 
 fn part_too_close(robot: &Robot, part: &Part, p: Vector3<f64>, body: &Body, clearance_m: f64) -> bool {
@@ -294,6 +365,41 @@ mod tests {
         assert!(w.segment_valid(&column, Vector3::new(8.0, 20.0 - 0.4, 0.0), Vector3::new(8.59, 19.6, 0.0), 0.0));
         assert!(!w.segment_valid(&column, Vector3::new(8.0, 19.6, 0.0), Vector3::new(8.61, 19.6, 0.0), 0.0));
     }
+
+    #[test]
+    fn indexed_queries_answer_as_testing_every_obstacle_on_random_yards() {
+        use rand::{RngExt, SeedableRng};
+        for seed in 1..=3u64 {
+            let scenario = crate::generate::random_yard(seed, 300);
+            let (indexed, brute) = (World::new(&scenario), World::new(&scenario).brute_force());
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let mut disagreements = Vec::new();
+            let (mut blocked, mut total) = (0, 0);
+            for kind in [RobotKind::Uav, RobotKind::Ugv, RobotKind::UgvWithRider, RobotKind::UavCarryingUgv] {
+                let (ri, rb) = (indexed.robot(kind).unwrap(), brute.robot(kind).unwrap());
+                let (lo, hi) = ri.reach();
+                // Low enough to meet the obstacles (at most about 15 m tall).
+                let top = |i: usize| if i == 2 { hi[i].min(lo[i] + 12.0) } else { hi[i] };
+                let mut point = || ri.canonical(Vector3::from_fn(|i, _| if top(i) > lo[i] { rng.random_range(lo[i]..top(i)) } else { lo[i] }));
+                for k in 0..150 {
+                    let a = point();
+                    // Short and long motions, some across the whole yard.
+                    let b = if k % 3 == 0 { point() } else { a + (point() - a) * 0.05 };
+                    let b = Vector3::new(b.x, b.y, if kind.is_ground() { a.z } else { b.z });
+                    let c = if k % 4 == 0 { 0.3 } else { 0.0 };
+                    let (si, sb) = (indexed.segment_valid(ri, a, b, c), brute.segment_valid(rb, a, b, c));
+                    if si != sb || indexed.collision_at(ri, a, c) != brute.collision_at(rb, a, c) {
+                        disagreements.push(format!("{kind:?} {a:?} -> {b:?} clearance {c}"));
+                    }
+                    blocked += !sb as usize;
+                    total += 1;
+                }
+            }
+            assert!(disagreements.is_empty(), "seed {seed}: {disagreements:?}");
+            assert!(blocked > total / 20 && blocked < total, "seed {seed}: {blocked} of {total} blocked");
+        }
+    }
+
 
     #[test]
     fn carried_ugv_hangs_below_the_uav() {

@@ -140,6 +140,22 @@ fn segments_cross(a: P2, b: P2, c: P2, d: P2) -> bool {
     (d1 * d2 < 0.0) && (d3 * d4 < 0.0)
 }
 
+/// Largest angle one output piece of an arc spans.
+pub const ARC_PIECE_RAD: f64 = std::f64::consts::PI / 32.0;
+
+/// An arc's output pieces (interior vertices only), circumscribed about the circle.
+pub(crate) fn arc_vertices(centre: P2, radius: f64, from: f64, sweep: f64) -> Vec<P2> {
+    let pieces = (sweep.abs() / ARC_PIECE_RAD).ceil().max(1.0) as usize;
+    let step = sweep / pieces as f64;
+    let r_out = radius / (step / 2.0).cos();
+    (0..pieces)
+        .map(|k| {
+            let a = from + step * (k as f64 + 0.5);
+            centre + P2::new(a.cos(), a.sin()) * r_out
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -6,13 +6,18 @@
 //! [`plan_path`] is the one-call entry point: a robot of a [`World`], two
 //! points and [`PlanOptions`] give a [`PlannedPath`] or a [`PlanError`].
 
+mod box_grid;
+mod floor_index;
 mod footprint;
+mod lazy2d;
 mod problem;
 mod rrt_star;
 mod simplify;
 mod status;
 mod termination;
 mod visibility2d;
+#[cfg(test)]
+mod visibility2d_eager;
 mod visibility3d;
 
 use std::time::{Duration, Instant};
@@ -28,7 +33,7 @@ pub use termination::{Progress, Termination};
 use crate::collision::{Robot, RobotError, RobotKind, World};
 use footprint::Footprint;
 use visibility2d::DiscProblem;
-use visibility3d::Aabb3;
+use box_grid::Aabb3;
 
 /// Planner names accepted by [`PlanOptions::planner`]. `visibility` is the
 /// default: exact on the floor, near-exact in 3D.
@@ -68,6 +73,10 @@ pub struct PlannedPath {
     /// The planner that produced it.
     pub planner: String,
     pub planning_ms: f64,
+    /// Proven shortest (the straight line, or the exact floor planner's optimum).
+    pub optimal: bool,
+    /// A length no valid path can be shorter than (at least the straight line).
+    pub lower_bound_m: f64,
 }
 
 /// Why no path came back.
@@ -97,6 +106,8 @@ pub struct Solution {
     pub status: PlannerStatus,
     pub planner: String,
     pub planning_ms: f64,
+    /// The path is proven shortest.
+    pub optimal: bool,
 }
 
 /// Extra clearance the 3D paths are shortened with (see `visibility3d`): half a
@@ -122,19 +133,39 @@ pub fn solve(world: &World, kind: RobotKind, from: Vector3<f64>, to: Vector3<f64
     let problem = Problem { start: robot.canonical(from), goal: robot.canonical(to), lo, hi };
     let validity = WorldValidity { world, robot, clearance_m: options.clearance_m };
     let config = |informed| RrtStarConfig { seed: options.seed, informed, ..RrtStarConfig::default() };
+    let mut optimal = false;
     let (status, used) = match name {
         "rrt_star" => (rrt_star(&problem, &validity, &termination, &config(false)), name.to_string()),
         "informed_rrt_star" => (rrt_star(&problem, &validity, &termination, &config(true)), name.to_string()),
         _ => {
             let exact = if robot.kind().is_ground() {
-                Some(disc_problem(world, robot, &problem, options.clearance_m).solve())
+                let outcome = disc_problem(world, robot, &problem, options.clearance_m).solve_within(termination.deadline(), options.budget);
+                optimal = outcome.optimal && outcome.status.exact().is_some();
+                Some(outcome.status)
             } else {
                 let margined = WorldValidity { clearance_m: options.clearance_m + REFINE_MARGIN_M, ..validity };
-                visibility3d::visibility_3d(&problem, &validity, &margined, &grown_boxes(world, robot, options.clearance_m), termination.deadline())
+                // Half the budget for the graph; if it could not finish its
+                // stages in that time (a large yard), informed RRT* has the rest
+                // and the shorter path is kept.
+                let halfway = termination.deadline().map(|d| started + d.saturating_duration_since(started) / 2);
+                visibility3d::visibility_3d(&problem, &validity, &margined, &grown_boxes(world, robot, options.clearance_m), halfway).map(|v| {
+                    optimal = v.optimal;
+                    match v.status {
+                        PlannerStatus::Exact(w) if !v.complete => {
+                            let sampled = rrt_star(&problem, &validity, &termination, &config(true));
+                            match sampled.exact() {
+                                Some(s) if path_length(s) < path_length(&w) - 1e-9 && world.path_valid(robot, s, options.clearance_m) => PlannerStatus::Exact(s.to_vec()),
+                                _ => PlannerStatus::Exact(w),
+                            }
+                        }
+                        status => status,
+                    }
+                })
             };
             match exact {
                 Some(PlannerStatus::Exact(w)) if !world.path_valid(robot, &w, options.clearance_m) => {
                     tracing::warn!("visibility path failed the collision check; falling back to informed RRT*");
+                    optimal = false;
                     (rrt_star(&problem, &validity, &termination, &config(true)), "informed_rrt_star".to_string())
                 }
                 Some(status) => (status, name.to_string()),
@@ -142,7 +173,9 @@ pub fn solve(world: &World, kind: RobotKind, from: Vector3<f64>, to: Vector3<f64
             }
         }
     };
-    Ok(Solution { status, planner: used, planning_ms: started.elapsed().as_secs_f64() * 1e3 })
+    let straight = (problem.goal - problem.start).norm();
+    optimal |= status.exact().is_some_and(|w| path_length(w) <= straight + 1e-9);
+    Ok(Solution { status, planner: used, planning_ms: started.elapsed().as_secs_f64() * 1e3, optimal })
 }
 
 /// Plans a collision-free path (see [`solve`] for the raw outcome).
@@ -155,11 +188,13 @@ pub fn plan_path(world: &World, kind: RobotKind, from: Vector3<f64>, to: Vector3
             if !world.path_valid(robot, &waypoints, options.clearance_m) {
                 return Err(PlanError::Unchecked { planner: solution.planner });
             }
-            Ok(PlannedPath { length_m: path_length(&waypoints), waypoints, planner: solution.planner, planning_ms: solution.planning_ms })
+            let lower_bound_m = (robot.canonical(to) - robot.canonical(from)).norm();
+            let length_m = path_length(&waypoints);
+            Ok(PlannedPath { length_m, waypoints, planner: solution.planner, planning_ms: solution.planning_ms, optimal: solution.optimal, lower_bound_m: if solution.optimal { length_m } else { lower_bound_m.min(length_m) } })
         }
         PlannerStatus::Approximate { gap_m, .. } => Err(PlanError::NoPath {
             robot: kind.name(),
-            reason: format!("none found within the budget ({:.0} ms); the closest valid path ends {gap_m:.2} m short of the goal", solution.planning_ms),
+            reason: format!("no path found within {} ms (the closest valid path ends {gap_m:.2} m short of the goal)", options.budget.as_millis()),
         }),
         PlannerStatus::NoPath { reason } => Err(PlanError::NoPath { robot: kind.name(), reason }),
         PlannerStatus::InvalidStart => Err(PlanError::InvalidStart { robot: kind.name(), point: from, why: why(from) }),

@@ -1,0 +1,298 @@
+//! The floor planner's view of one world for one robot radius: footprints in a
+//! uniform grid (so a point or segment query looks only at the footprints near
+//! it), the circles a disc robot's shortest paths wrap around, and a small
+//! thread-safe cache so many queries in one world share one index.
+
+use std::hash::{Hash, Hasher};
+use std::sync::{Arc, Mutex};
+
+use super::footprint::{Footprint, P2};
+
+/// Slack of the distance tests (as in the eager planner).
+pub(crate) const EPS: f64 = 1e-9;
+
+/// A circle of the tangent graph: a footprint's corner grown by the radius, or a disc grown by it.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Circle {
+    pub centre: P2,
+    pub radius: f64,
+    pub owner: u32,
+    /// Directions (unit, from the centre) where the circle is the grown footprint's
+    /// boundary: counter-clockwise from `cone_from` to `cone_to` (less than a half
+    /// turn), or every direction when `full`.
+    pub cone_from: P2,
+    pub cone_to: P2,
+    pub full: bool,
+}
+
+impl Circle {
+    /// A circle that is a boundary in every direction (a disc, the start, the goal).
+    pub(crate) fn round(centre: P2, radius: f64, owner: u32) -> Circle {
+        Circle { centre, radius, owner, cone_from: P2::x(), cone_to: P2::x(), full: true }
+    }
+
+    /// Whether the unit direction `n` lies in the circle's cone (`tol` ≈ radians of slack).
+    pub(crate) fn in_cone(&self, n: P2, tol: f64) -> bool {
+        let cross = |a: P2, b: P2| a.x * b.y - a.y * b.x;
+        self.full || (cross(self.cone_from, n) >= -tol && cross(n, self.cone_to) >= -tol && n.dot(&(self.cone_from + self.cone_to)) > 0.0)
+    }
+}
+
+/// Per-query scratch space (so the index itself is shared read-only).
+#[derive(Debug, Default)]
+pub(crate) struct Scratch {
+    stamp: Vec<u32>,
+    epoch: u32,
+}
+
+impl Scratch {
+    /// Starts a new round of "seen" marks.
+    pub(crate) fn next_round(&mut self, n: usize) {
+        if self.stamp.len() != n {
+            self.stamp = vec![0; n];
+            self.epoch = 0;
+        }
+        self.epoch = self.epoch.wrapping_add(1);
+        if self.epoch == 0 {
+            self.stamp.fill(0);
+            self.epoch = 1;
+        }
+    }
+
+    /// Marks footprint `i`; false if it was already marked this round.
+    pub(crate) fn first_visit(&mut self, i: u32) -> bool {
+        let s = &mut self.stamp[i as usize];
+        if *s == self.epoch {
+            return false;
+        }
+        *s = self.epoch;
+        true
+    }
+}
+
+/// Footprints, circles and a grid over the robot's box.
+#[derive(Debug)]
+pub(crate) struct FloorIndex {
+    pub(crate) footprints: Vec<Footprint>,
+    /// Distance the robot's centre keeps from every footprint.
+    pub(crate) radius: f64,
+    pub(crate) lo: P2,
+    pub(crate) hi: P2,
+    pub(crate) circles: Vec<Circle>,
+    /// Each footprint's circles: `circles[first[i]..first[i + 1]]`.
+    pub(crate) first: Vec<u32>,
+    /// Each footprint's axis-aligned box, grown by the radius.
+    grown: Vec<(P2, P2)>,
+    pub(crate) origin: P2,
+    pub(crate) cell: f64,
+    pub(crate) nx: usize,
+    pub(crate) ny: usize,
+    /// Footprints overlapping cell `c` (grown): `items[offsets[c]..offsets[c + 1]]`.
+    offsets: Vec<u32>,
+    items: Vec<u32>,
+}
+
+fn bbox(f: &Footprint) -> (P2, P2) {
+    match f {
+        Footprint::Disc { centre, radius } => (centre - P2::repeat(*radius), centre + P2::repeat(*radius)),
+        Footprint::Polygon(v) => v.iter().fold((P2::repeat(f64::INFINITY), P2::repeat(f64::NEG_INFINITY)), |(a, b), p| (a.inf(p), b.sup(p))),
+    }
+}
+
+fn circles_of(f: &Footprint, owner: u32, radius: f64, out: &mut Vec<Circle>) {
+    match f {
+        Footprint::Disc { centre, radius: r } => out.push(Circle::round(*centre, r + radius, owner)),
+        Footprint::Polygon(v) if v.len() < 3 => out.extend(v.iter().map(|&c| Circle::round(c, radius, owner))),
+        Footprint::Polygon(v) => {
+            let n = v.len();
+            // Outward unit normal of edge i (v[i] → v[i + 1]; counter-clockwise polygon).
+            let normal = |i: usize| {
+                let d = (v[(i + 1) % n] - v[i]).normalize();
+                P2::new(d.y, -d.x)
+            };
+            for (i, &centre) in v.iter().enumerate() {
+                out.push(Circle { centre, radius, owner, cone_from: normal((i + n - 1) % n), cone_to: normal(i), full: false });
+            }
+        }
+    }
+}
+
+impl FloorIndex {
+    /// Builds the index (see [`FloorIndex::shared`] for the cached one).
+    pub(crate) fn new(footprints: Vec<Footprint>, radius: f64, lo: P2, hi: P2) -> FloorIndex {
+        let n = footprints.len();
+        let mut circles = Vec::with_capacity(n * 4);
+        let mut first = Vec::with_capacity(n + 1);
+        for (i, f) in footprints.iter().enumerate() {
+            first.push(circles.len() as u32);
+            circles_of(f, i as u32, radius, &mut circles);
+        }
+        first.push(circles.len() as u32);
+        let pad = P2::repeat(radius + 1e-6);
+        let grown: Vec<(P2, P2)> = footprints.iter().map(bbox).map(|(a, b)| (a - pad, b + pad)).collect();
+        let (origin, span) = (lo - P2::repeat(1e-6), (hi - lo) + P2::repeat(2e-6));
+        // Cells 1.5 times the side of one footprint's share of the area (measured on
+        // random yards of 1,000 and 3,000 obstacles: 0.7 to 2.5 times are within 15 %
+        // of one another, 1.5 the fastest); never so fine that the grid gets large.
+        let area = (span.x * span.y).max(1e-6);
+        let cell = 1.5 * (area / (n.max(1) as f64)).sqrt().max(span.x.max(span.y) / 1024.0).max(1e-3);
+        let nx = ((span.x / cell).ceil() as usize).max(1);
+        let ny = ((span.y / cell).ceil() as usize).max(1);
+        let mut index = FloorIndex { footprints, radius, lo, hi, circles, first, grown, origin, cell, nx, ny, offsets: Vec::new(), items: Vec::new() };
+        let mut count = vec![0u32; nx * ny + 1];
+        for pass in 0..2 {
+            for i in 0..n {
+                let Some((x0, y0, x1, y1)) = index.cell_range(index.grown[i].0, index.grown[i].1) else { continue };
+                for iy in y0..=y1 {
+                    for ix in x0..=x1 {
+                        let c = iy * nx + ix;
+                        if pass == 0 {
+                            count[c + 1] += 1;
+                        } else {
+                            index.items[count[c] as usize] = i as u32;
+                            count[c] += 1;
+                        }
+                    }
+                }
+            }
+            if pass == 0 {
+                for c in 0..nx * ny {
+                    count[c + 1] += count[c];
+                }
+                index.offsets = count.clone();
+                index.items = vec![0; count[nx * ny] as usize];
+            }
+        }
+        index
+    }
+
+    /// The index for these footprints and radius, shared with earlier queries of the same world.
+    pub(crate) fn shared(footprints: Vec<Footprint>, radius: f64, lo: P2, hi: P2) -> Arc<FloorIndex> {
+        static CACHE: Mutex<Vec<(u64, Arc<FloorIndex>)>> = Mutex::new(Vec::new());
+        const KEEP: usize = 4;
+        let key = fingerprint(&footprints, radius, lo, hi);
+        if let Ok(cache) = CACHE.lock()
+            && let Some((_, hit)) = cache.iter().find(|(k, i)| *k == key && i.footprints == footprints && i.radius == radius && i.lo == lo && i.hi == hi)
+        {
+            return hit.clone();
+        }
+        let built = Arc::new(FloorIndex::new(footprints, radius, lo, hi));
+        if let Ok(mut cache) = CACHE.lock() {
+            if cache.len() >= KEEP {
+                cache.remove(0);
+            }
+            cache.push((key, built.clone()));
+        }
+        built
+    }
+
+    fn col(&self, x: f64) -> isize {
+        ((x - self.origin.x) / self.cell).floor() as isize
+    }
+
+    fn row(&self, y: f64) -> isize {
+        ((y - self.origin.y) / self.cell).floor() as isize
+    }
+
+    /// The cells a box overlaps (clamped), or `None` if it misses the grid.
+    fn cell_range(&self, a: P2, b: P2) -> Option<(usize, usize, usize, usize)> {
+        let (x0, x1, y0, y1) = (self.col(a.x), self.col(b.x), self.row(a.y), self.row(b.y));
+        let (mx, my) = (self.nx as isize - 1, self.ny as isize - 1);
+        if x1 < 0 || y1 < 0 || x0 > mx || y0 > my {
+            return None;
+        }
+        Some((x0.clamp(0, mx) as usize, y0.clamp(0, my) as usize, x1.clamp(0, mx) as usize, y1.clamp(0, my) as usize))
+    }
+
+    /// Footprint `i`'s axis-aligned box grown by the radius.
+    pub(crate) fn grown_box(&self, i: u32) -> (P2, P2) {
+        self.grown[i as usize]
+    }
+
+    /// The cell (column, row) holding `p`, clamped to the grid.
+    pub(crate) fn cell_of(&self, p: P2) -> (usize, usize) {
+        (self.col(p.x).clamp(0, self.nx as isize - 1) as usize, self.row(p.y).clamp(0, self.ny as isize - 1) as usize)
+    }
+
+    /// Footprints registered in cell (column, row).
+    pub(crate) fn cell_items(&self, ix: usize, iy: usize) -> &[u32] {
+        let c = iy * self.nx + ix;
+        &self.items[self.offsets[c] as usize..self.offsets[c + 1] as usize]
+    }
+
+    pub(crate) fn in_box(&self, p: P2) -> bool {
+        p.x >= self.lo.x - EPS && p.x <= self.hi.x + EPS && p.y >= self.lo.y - EPS && p.y <= self.hi.y + EPS
+    }
+
+    /// Whether every footprint near `p` is at least `clear` away.
+    pub(crate) fn point_clear(&self, p: P2, clear: f64) -> bool {
+        let (ix, iy) = self.cell_of(p);
+        self.cell_items(ix, iy).iter().all(|&i| {
+            let (a, b) = self.grown[i as usize];
+            p.x < a.x || p.x > b.x || p.y < a.y || p.y > b.y || self.footprints[i as usize].point_distance(p) >= clear
+        })
+    }
+
+    /// The robot's centre may be at `p`.
+    pub(crate) fn point_free(&self, p: P2) -> bool {
+        self.in_box(p) && self.point_clear(p, self.radius - EPS)
+    }
+
+    /// The robot's centre may move straight from `a` to `b` (ignoring footprint `skip`).
+    pub(crate) fn segment_free(&self, a: P2, b: P2, skip: Option<u32>, scratch: &mut Scratch) -> bool {
+        if !self.in_box(a) || !self.in_box(b) {
+            return false;
+        }
+        scratch.next_round(self.footprints.len());
+        let (sa, sb) = (a.inf(&b), a.sup(&b));
+        let Some((x0, _, x1, _)) = self.cell_range(sa, sb) else { return true };
+        let d = b - a;
+        for ix in x0..=x1 {
+            // The part of the segment over this column of cells.
+            let cx0 = self.origin.x + ix as f64 * self.cell;
+            let (xa, xb) = (sa.x.max(cx0), sb.x.min(cx0 + self.cell));
+            let (ya, yb) = if d.x.abs() < 1e-12 {
+                (sa.y, sb.y)
+            } else {
+                let y_at = |x: f64| a.y + d.y * ((x - a.x) / d.x).clamp(0.0, 1.0);
+                (y_at(xa).min(y_at(xb)), y_at(xa).max(y_at(xb)))
+            };
+            let Some((_, y0, _, y1)) = self.cell_range(P2::new(xa, ya - 1e-9), P2::new(xb, yb + 1e-9)) else { continue };
+            for iy in y0..=y1 {
+                for &i in self.cell_items(ix, iy) {
+                    if Some(i) == skip || !scratch.first_visit(i) {
+                        continue;
+                    }
+                    let (ga, gb) = self.grown[i as usize];
+                    if sb.x < ga.x || sa.x > gb.x || sb.y < ga.y || sa.y > gb.y {
+                        continue;
+                    }
+                    if self.footprints[i as usize].segment_distance(a, b) < self.radius - EPS {
+                        return false;
+                    }
+                }
+            }
+        }
+        true
+    }
+}
+
+fn fingerprint(footprints: &[Footprint], radius: f64, lo: P2, hi: P2) -> u64 {
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    let mut put = |x: f64| x.to_bits().hash(&mut h);
+    put(radius);
+    for v in [lo, hi] {
+        put(v.x);
+        put(v.y);
+    }
+    for f in footprints {
+        match f {
+            Footprint::Disc { centre, radius } => [centre.x, centre.y, *radius].into_iter().for_each(&mut put),
+            Footprint::Polygon(v) => v.iter().for_each(|p| {
+                put(p.x);
+                put(p.y)
+            }),
+        }
+    }
+    h.finish()
+}
