@@ -77,6 +77,8 @@ pub struct Plan {
     pub earliest_start_s: HashMap<NodeId, f64>,
     /// Composed deadline of each method.
     pub deadline_s: HashMap<NodeId, f64>,
+    /// Methods already done (see [`Plan::resume`]): their real times, never laid out again.
+    pub fixed: HashMap<NodeId, Timed>,
     names: HashMap<NodeId, (String, String)>,
 }
 
@@ -197,7 +199,38 @@ impl Plan {
             let node = tree.node(m);
             names.insert(m, (node.label.clone(), node.name.clone()));
         }
-        Ok(Plan { order, agent, duration_s, values, precedences, earliest_start_s, deadline_s, names })
+        Ok(Plan { order, agent, duration_s, values, precedences, earliest_start_s, deadline_s, fixed: HashMap::new(), names })
+    }
+
+    /// The plan continued after part of the mission ran: `done` methods (with their real
+    /// times) keep them and are not run again, a precedence from one of them is already
+    /// met (it becomes an earliest start, so no commitment is needed for it), and nothing
+    /// else starts before `now_s`.
+    pub fn resume(mut self, done: &HashMap<NodeId, Timed>, now_s: f64) -> Plan {
+        let fixed: HashMap<NodeId, Timed> = done.iter().filter(|(m, _)| self.agent.contains_key(m)).map(|(&m, &t)| (m, t)).collect();
+        for &m in &self.order {
+            if fixed.contains_key(&m) {
+                continue;
+            }
+            let mut es = self.earliest_start_s.get(&m).copied().unwrap_or(0.0).max(now_s);
+            for p in self.precedences.iter().filter(|p| p.to == m) {
+                if let Some(t) = fixed.get(&p.from) {
+                    es = es.max(t.end_s + p.lag_s);
+                }
+            }
+            self.earliest_start_s.insert(m, es);
+        }
+        self.precedences.retain(|p| !fixed.contains_key(&p.from) && !fixed.contains_key(&p.to));
+        for (m, t) in &fixed {
+            self.duration_s.insert(*m, t.end_s - t.start_s);
+        }
+        // Done methods first, as they ran, so every timeline stays in time order.
+        let mut done_first: Vec<NodeId> = self.order.iter().copied().filter(|m| fixed.contains_key(m)).collect();
+        done_first.sort_by(|a, b| fixed[a].start_s.total_cmp(&fixed[b].start_s).then(fixed[a].end_s.total_cmp(&fixed[b].end_s)));
+        done_first.extend(self.order.iter().copied().filter(|m| !fixed.contains_key(m)));
+        self.order = done_first;
+        self.fixed = fixed;
+        self
     }
 
     /// Agents that have methods in the plan, sorted.
@@ -237,6 +270,12 @@ impl Plan {
         let mut out = Vec::with_capacity(methods.len());
         for &m in methods {
             let a = self.agent[&m].as_str();
+            if let Some(&t) = self.fixed.get(&m) {
+                end.insert(m, t.end_s);
+                free.insert(a, free.get(a).copied().unwrap_or(0.0).max(t.end_s));
+                out.push(t);
+                continue;
+            }
             let mut start = free.get(a).copied().unwrap_or(0.0).max(self.earliest_start_s[&m]);
             if let Some(&t) = commitments.get(&m) {
                 start = start.max(t);

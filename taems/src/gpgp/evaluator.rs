@@ -8,6 +8,10 @@ use crate::model::{NodeId, Tree};
 pub trait Evaluator {
     /// Estimate of `method` of `tree`, done by this agent.
     fn evaluate(&mut self, tree: &Tree, method: NodeId) -> Option<Estimate>;
+
+    /// Called when a new replanning epoch begins, before any method is evaluated again:
+    /// an evaluator that caches must forget and re-cost from the vehicle's state now.
+    fn begin_epoch(&mut self, _epoch: u32) {}
 }
 
 /// Takes every estimate from the mission file: the expected values of the method's

@@ -1,5 +1,6 @@
 //! What agents say to each other. Every variant maps onto one coordination message kind
-//! of the wire dialect; only `TaskView`, `Award` and `Schedule` carry lists.
+//! of the wire dialect; `TaskView`, `NonLocalRequest`, `Award`, `Schedule` and `Replan`
+//! carry lists.
 
 use crate::dtc::Estimate;
 use crate::model::ViewEntry;
@@ -144,6 +145,16 @@ pub enum Message {
         round: u32,
         /// Whether the sender's offers changed in this round.
         changed: bool,
+    },
+    /// The sender entered replanning epoch `epoch`; these labels are excluded; why.
+    /// Stage messages that follow it from the same sender belong to that epoch.
+    Replan {
+        /// The new epoch (0 is the first plan).
+        epoch: u32,
+        /// Every method label the sender excludes, sorted.
+        excluded: Vec<String>,
+        /// Why the sender replans.
+        reason: String,
     },
     /// Acknowledges the sender's message `seq`.
     Ack {

@@ -97,6 +97,12 @@ impl Transport {
         dead
     }
 
+    /// Stops talking to `peer`: nothing more is sent to it, retried or taken from it.
+    pub(crate) fn forget(&mut self, peer: &str) {
+        self.links.remove(peer);
+        self.out.retain(|t| t.to != peer);
+    }
+
     /// When retransmission is next due.
     pub(crate) fn poll_timeout(&self) -> Option<f64> {
         self.links.values().flat_map(|l| l.unacked.values().map(|p| p.due_s)).reduce(f64::min)
@@ -161,5 +167,20 @@ mod tests {
         assert_eq!(sends, 3);
         assert_eq!(dead.as_deref(), Some("b"));
         assert!(a.poll_timeout().is_none());
+    }
+
+    #[test]
+    fn a_forgotten_peer_is_neither_sent_to_nor_heard() {
+        let mut a = Transport::new(&peers(&["b", "c"]), 0.1, 3);
+        let mut b = Transport::new(&peers(&["a"]), 0.1, 3);
+        a.send(0.0, "b", abort("x"));
+        b.send(0.0, "a", abort("y"));
+        a.forget("b");
+        assert!(a.idle());
+        a.send(0.0, "b", abort("z"));
+        assert!(a.poll_transmit().is_none());
+        let t = b.poll_transmit().unwrap();
+        assert!(a.receive("b", t.envelope).is_empty());
+        assert!(a.poll_transmit().is_none(), "no acknowledgement to a forgotten peer");
     }
 }

@@ -6,7 +6,7 @@ use crate::gpgp::{Agent, Envelope, Event};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::cmp::Reverse;
-use std::collections::{BTreeMap, BinaryHeap};
+use std::collections::{BTreeMap, BTreeSet, BinaryHeap};
 
 /// How the bus mistreats messages.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,6 +45,8 @@ pub struct Bus {
     now_s: f64,
     counter: u64,
     last_arrival: BTreeMap<(String, String), f64>,
+    held: BTreeSet<(String, String)>,
+    stash: Vec<(String, String, usize)>,
     /// Every event, in order, with its agent and time.
     pub events: Vec<(f64, String, Event)>,
     /// Messages handed to the bus.
@@ -72,6 +74,8 @@ impl Bus {
             now_s: 0.0,
             counter: 0,
             last_arrival: BTreeMap::new(),
+            held: BTreeSet::new(),
+            stash: Vec::new(),
             events: Vec::new(),
             sent: 0,
             dropped: 0,
@@ -111,6 +115,44 @@ impl Bus {
             a.method_started(now, label);
         }
         self.flush(name);
+    }
+
+    /// Runs `f` on agent `name` now (the owner's call, e.g. a fault), then moves what it
+    /// sent onto the bus.
+    pub fn with_agent<R>(&mut self, name: &str, f: impl FnOnce(&mut Agent, f64) -> R) -> Option<R> {
+        let now = self.now_s;
+        let r = self.agents.get_mut(name).map(|a| f(a, now));
+        self.flush(name);
+        r
+    }
+
+    /// Takes agent `name` off the bus, as if its process died: what is sent to it is
+    /// lost and it sends nothing more.
+    pub fn remove(&mut self, name: &str) -> Option<Agent> {
+        self.agents.remove(name)
+    }
+
+    /// Agent `name`'s owner stops its running method: its pending finish is cancelled.
+    pub fn stop(&mut self, name: &str) {
+        self.queue.retain(|Reverse((_, _, item))| !matches!(item, Item::Finish { agent, .. } if agent == name));
+    }
+
+    /// Holds back every message from `from` to `to` from now on (those already on the way
+    /// too) until [`Bus::release`].
+    pub fn hold(&mut self, from: &str, to: &str) {
+        self.held.insert((from.to_string(), to.to_string()));
+    }
+
+    /// Delivers what was held on the link from `from` to `to`, in order, now.
+    pub fn release(&mut self, from: &str, to: &str) {
+        let link = (from.to_string(), to.to_string());
+        self.held.remove(&link);
+        let (ready, kept): (Vec<_>, Vec<_>) = std::mem::take(&mut self.stash).into_iter().partition(|(f, t, _)| *f == link.0 && *t == link.1);
+        self.stash = kept;
+        let now = self.now_s;
+        for (from, to, index) in ready {
+            self.push(now, Item::Deliver { to, from, index });
+        }
     }
 
     fn push(&mut self, t: f64, item: Item) {
@@ -177,15 +219,18 @@ impl Bus {
             let Some(Reverse((_, _, item))) = self.queue.pop() else { break };
             match item {
                 Item::Deliver { to, from, index } => {
+                    if self.held.contains(&(from.clone(), to.clone())) {
+                        self.stash.push((from, to, index));
+                        continue;
+                    }
                     if let (Some(env), Some(a)) = (self.payloads[index].take(), self.agents.get_mut(&to)) {
                         a.handle_message(now, &from, env);
                     }
                     self.flush(&to);
                 }
                 Item::Finish { agent, label } => {
-                    if let Some(a) = self.agents.get_mut(&agent) {
-                        a.method_finished(now, &label);
-                    }
+                    let Some(a) = self.agents.get_mut(&agent) else { continue };
+                    a.method_finished(now, &label);
                     self.finished.push((agent.clone(), label.clone(), now));
                     self.flush(&agent);
                 }

@@ -67,7 +67,8 @@ fn collect(tree: &Tree, bus: &Bus) -> Result<Collected, SimError> {
             Event::InitialSchedule(v) => {
                 c.initial.insert(agent.clone(), v.clone());
             }
-            Event::FinalSchedule { entries, alternative } => {
+            // A replan's schedule replaces the earlier one.
+            Event::FinalSchedule { entries, alternative, .. } => {
                 c.finals.insert(agent.clone(), entries.clone());
                 c.alternative = alternative.clone();
             }
@@ -134,7 +135,8 @@ pub struct Execution {
 }
 
 /// Coordinates, then executes: each `StartMethod` is started at once and finishes
-/// after `actual_s(label)` (the owner's reality, which may differ from the plan).
+/// after `actual_s(label)` (the owner's reality, which may differ from the plan); on
+/// `Replanning` the agent's running method is stopped.
 pub fn coordinate_and_execute(
     tree: &Tree,
     criteria: &Criteria,
@@ -170,6 +172,7 @@ pub fn coordinate_and_execute(
                     bus.report_start(&agent, &label);
                     bus.finish_later(&agent, &label, actual_s(&label));
                 }
+                Event::Replanning { .. } => bus.stop(&agent),
                 Event::Failed(f) => return Err(SimError::Failed { agent, failure: f }),
                 _ => {}
             }

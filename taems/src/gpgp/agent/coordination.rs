@@ -18,6 +18,10 @@ impl Agent {
         }
         let entries = self.view.entries.clone();
         self.broadcast(now_s, Message::TaskView { entries });
+        if let Some(reason) = self.pending_replan.take() {
+            let epoch = self.epoch + 1;
+            self.begin_epoch(now_s, epoch, reason);
+        }
     }
 
     pub(super) fn can_do(&self, m: NodeId) -> bool {
@@ -86,7 +90,7 @@ impl Agent {
         }
     }
 
-    fn enter_evaluate(&mut self, now_s: f64) {
+    pub(super) fn enter_evaluate(&mut self, now_s: f64) {
         self.enter(now_s, Stage::Evaluate);
         // The referee decides the alternative, so it asks about every method.
         let wanted: Vec<NodeId> = if self.name == self.referee {
@@ -99,6 +103,10 @@ impl Agent {
             let agents = self.tree.agents_of(m);
             // Redundant methods are settled by bids to the referee instead.
             if agents.len() != 1 {
+                continue;
+            }
+            // Nothing new to learn about what is done or excluded, or from whom is lost.
+            if self.finished.contains_key(&m) || self.excluded.contains(self.tree.label(m)) || !self.peers.contains(&agents[0]) {
                 continue;
             }
             self.requested.insert(m);
@@ -134,7 +142,7 @@ impl Agent {
     fn all_bids_in(&self) -> bool {
         self.redundant_methods().into_iter().all(|m| {
             let got = self.bids.get(&m);
-            self.tree.agents_of(m).iter().all(|a| got.is_some_and(|g| g.contains_key(a)))
+            self.tree.agents_of(m).iter().filter(|a| !self.lost.contains(*a)).all(|a| got.is_some_and(|g| g.contains_key(a)))
         })
     }
 
@@ -167,11 +175,18 @@ impl Agent {
         let mut stats = self.stats();
         let mut assignments = Vec::new();
         for m in self.redundant_methods() {
+            // A finished redundant method stays with whoever did it.
+            if let Some(by) = self.done_by.get(&m).filter(|_| self.finished.contains_key(&m)) {
+                stats.assign(m, by);
+                assignments.push((self.tree.label(m).to_string(), by.clone()));
+                continue;
+            }
             let (winner, estimate) = self.pick_winner(m);
             stats.set_estimate(m, estimate);
             stats.assign(m, &winner);
             assignments.push((self.tree.label(m).to_string(), winner));
         }
+        self.settle(&mut stats);
         match dtc::best_alternative(&self.tree, &stats, &self.criteria) {
             Ok(alt) => {
                 let alternative = dtc::choice_labels(&self.tree, &alt);
@@ -179,7 +194,10 @@ impl Agent {
                 self.broadcast(now_s, award);
                 self.award = Some((alternative, assignments));
             }
-            Err(e) => self.fail(now_s, Failure::NoAlternative(e.to_string())),
+            Err(e) => {
+                let why = self.no_alternative(&e.to_string());
+                self.fail(now_s, Failure::NoAlternative(why));
+            }
         }
     }
 
@@ -197,10 +215,16 @@ impl Agent {
                 }
             }
         }
+        self.settle(&mut stats);
         let methods = dtc::methods_of_choices(&self.tree, &alternative);
         let plan = match Plan::new(&self.tree, &stats, &methods) {
+            // After a replan what is done stays done and nothing else starts before now.
+            Ok(p) if self.epoch > 0 => p.resume(&self.done_times(), self.epoch_start_s),
             Ok(p) => p,
-            Err(e) => return self.fail(now_s, Failure::NoAlternative(e.to_string())),
+            Err(e) => {
+                let why = self.no_alternative(&e.to_string());
+                return self.fail(now_s, Failure::NoAlternative(why));
+            }
         };
         let q = dtc::evaluate_methods(&self.tree, &stats, &methods);
         self.alternative = Some(Alternative {
@@ -286,10 +310,11 @@ impl Agent {
         let Some(plan) = self.plan.as_ref() else { return };
         let entries = plan.entries(&self.name, &self.times);
         let alternative = self.choices.clone();
-        self.events.push_back(Event::FinalSchedule { entries: entries.clone(), alternative });
+        let epoch = self.epoch;
+        self.events.push_back(Event::FinalSchedule { entries: entries.clone(), alternative, epoch });
         self.broadcast(now_s, Message::Schedule { is_final: true, entries });
         self.enter(now_s, Stage::Execute);
-        if self.plan.as_ref().is_some_and(|p| p.methods_of(&self.name).is_empty()) {
+        if self.plan.as_ref().is_some_and(|p| p.methods_of(&self.name).iter().all(|m| self.finished.contains_key(m))) {
             self.own_part_done(now_s);
         }
         self.try_start(now_s);

@@ -18,14 +18,22 @@ impl Agent {
         self.check_commitments(now_s);
     }
 
-    /// The owner finished `label` at `now_s`.
+    /// The owner finished `label` at `now_s`. Only a method of ours in the current plan
+    /// that was announced or started counts: a method stopped by a replan may still
+    /// report its end, and it must not pass for done.
     pub fn method_finished(&mut self, now_s: f64, label: &str) {
         let Some(m) = self.tree.find(label) else { return };
         if self.stage != Stage::Execute || self.finished.contains_key(&m) {
             return;
         }
+        let ours = self.plan.as_ref().is_some_and(|p| p.agent.get(&m).is_some_and(|a| *a == self.name));
+        if !ours || (self.announced != Some(m) && !self.started.contains_key(&m)) {
+            tracing::debug!(agent = %self.name, %label, "ignored the finish of a method not running in this plan");
+            return;
+        }
         self.started.entry(m).or_insert(now_s);
         self.finished.insert(m, now_s);
+        self.done_by.insert(m, self.name.clone());
         if self.announced == Some(m) {
             self.announced = None;
         }

@@ -12,9 +12,21 @@
 //!    until no offer changes: the final schedule.
 //! 5. Execute: the agent says which method to start when its enablers' commitments are
 //!    met, reports met/missed commitments and reschedules on a miss or an early meet.
+//!
+//! Replanning (see `replan.rs`): when a method fails, methods become impossible, a peer
+//! is lost or costs change, the agent enters a new epoch (`Event::Replanning`, and a
+//! `Message::Replan` to the team) and runs stages 2–5 again on what is left: excluded
+//! methods cannot be done, finished ones stay done at their real times (cost and duration
+//! 0, their hard relationships already met), started ones are started again if still
+//! wanted, and nothing new starts before the epoch began. Messages from a peer belong to
+//! the epoch it last announced; stage messages of another epoch are dropped. Concurrent
+//! replans converge on the union of the exclusions in one epoch. A lost peer is out of
+//! the team for the rest of the mission (its later messages are ignored); an agent left
+//! alone is its own referee and its barriers complete at once.
 
 mod coordination;
 mod execution;
+mod replan;
 
 use super::evaluator::Evaluator;
 use super::message::{Envelope, Message, Stage, Transmit};
@@ -56,7 +68,8 @@ pub enum AgentError {
 /// Why coordination or execution stopped.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Failure {
-    /// A peer never acknowledged a message.
+    /// A peer never acknowledged a message before it joined the mission (one that joined
+    /// and then goes silent is lost instead: the team replans without it).
     PeerUnreachable(String),
     /// A stage took longer than the stage timeout.
     StageTimeout(Stage),
@@ -95,12 +108,25 @@ pub enum Event {
     StageEntered(Stage),
     /// This agent's initial schedule (own methods, no commitments yet).
     InitialSchedule(Vec<ScheduleEntry>),
-    /// This agent's final schedule and the chosen alternative.
+    /// This agent's final schedule and the chosen alternative, once per epoch.
     FinalSchedule {
-        /// Entries with slack.
+        /// Entries with slack (methods finished in earlier epochs at their real times).
         entries: Vec<ScheduleEntry>,
         /// (q_max-like task, chosen child) pairs.
         alternative: Vec<(String, String)>,
+        /// The replanning epoch this schedule belongs to (0 = the first plan).
+        epoch: u32,
+    },
+    /// A replan began (a new epoch): the owner must stop the method it is running (it
+    /// will be started again if the new plan still wants it) and keep the vehicle safe
+    /// meanwhile.
+    Replanning {
+        /// The new epoch.
+        epoch: u32,
+        /// Why (the peer's reason, prefixed with its name, when a peer started it).
+        reason: String,
+        /// Every method excluded so far, sorted.
+        excluded: Vec<String>,
     },
     /// Start this method now.
     StartMethod {
@@ -186,6 +212,18 @@ pub struct Agent {
     pub(super) announced: Option<NodeId>,
     pub(super) done_peers: BTreeSet<String>,
     pub(super) own_done: bool,
+    /// Replanning epoch (0 = the first plan) and when this agent entered it.
+    pub(super) epoch: u32,
+    pub(super) epoch_start_s: f64,
+    pub(super) excluded: BTreeSet<String>,
+    /// Peers out of the team for the rest of the mission.
+    pub(super) lost: BTreeSet<String>,
+    /// The last (epoch, exclusions) each peer announced.
+    pub(super) peer_epoch: BTreeMap<String, (u32, BTreeSet<String>)>,
+    /// Who finished each finished method.
+    pub(super) done_by: HashMap<NodeId, String>,
+    /// A replan asked for before coordination started.
+    pub(super) pending_replan: Option<String>,
 }
 
 impl std::fmt::Debug for Agent {
@@ -243,6 +281,13 @@ impl Agent {
             announced: None,
             done_peers: BTreeSet::new(),
             own_done: false,
+            epoch: 0,
+            epoch_start_s: 0.0,
+            excluded: BTreeSet::new(),
+            lost: BTreeSet::new(),
+            peer_epoch: BTreeMap::new(),
+            done_by: HashMap::new(),
+            pending_replan: None,
         })
     }
 
@@ -293,10 +338,16 @@ impl Agent {
     }
 
     /// Retransmits, checks stage timeouts and commitments, starts methods that are due.
+    /// A peer that stops acknowledging is lost ([`Agent::peer_lost`]); one that never
+    /// joined is a failure.
     pub fn handle_timeout(&mut self, now_s: f64) {
         if let Some(peer) = self.transport.handle_timeout(now_s) {
-            self.fail(now_s, Failure::PeerUnreachable(peer));
-            return;
+            // A peer that never joined leaves no team to replan with.
+            if !self.views_from.contains(&peer) {
+                self.fail(now_s, Failure::PeerUnreachable(peer));
+                return;
+            }
+            self.peer_lost(now_s, &peer, "it stopped acknowledging messages");
         }
         if self.stage < Stage::Execute
             && self.stage > Stage::Idle
@@ -379,7 +430,11 @@ impl Agent {
     }
 
     fn dispatch(&mut self, now_s: f64, from: &str, m: Message) {
-        if self.stage == Stage::Failed {
+        if self.stage == Stage::Failed || self.lost.contains(from) {
+            return;
+        }
+        if Self::is_stage_message(&m) && !self.in_our_epoch(from) {
+            tracing::debug!(agent = %self.name, %from, epoch = self.epoch, "dropped a message of another epoch");
             return;
         }
         match m {
@@ -419,6 +474,7 @@ impl Agent {
                 if finished {
                     if let Some(id) = self.tree.find(&label) {
                         self.finished.entry(id).or_insert(time_s);
+                        self.done_by.entry(id).or_insert_with(|| from.to_string());
                     }
                 }
                 self.events.push_back(Event::PeerProgress { agent: from.to_string(), label, finished, time_s });
@@ -433,6 +489,7 @@ impl Agent {
                     self.barriers.entry((stage, round)).or_default().insert(from.to_string(), changed);
                 }
             }
+            Message::Replan { epoch, excluded, reason } => self.on_replan(now_s, from, epoch, &excluded, &reason),
             Message::Ack { .. } => {}
         }
     }
@@ -451,6 +508,7 @@ impl Agent {
         for (&id, e) in self.own.iter().chain(self.nonlocal.iter()) {
             stats.set_estimate(id, *e);
         }
+        self.settle(&mut stats);
         stats
     }
 }

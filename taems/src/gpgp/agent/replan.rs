@@ -1,0 +1,228 @@
+//! Replanning: a failed method, methods that became impossible, a lost peer or changed
+//! costs start a new epoch in which the team runs Evaluate, Resolve, Commit and Execute
+//! again on what is left of the tree.
+//!
+//! Every agent holds an epoch `E` and a set of excluded labels `X`, and announces each
+//! (E, X) it enters with `Message::Replan`. On a peer's announcement (e, Y):
+//! - `e > E` and `Y ⊇ X`: adopt (e, Y): the peer is ahead and knows all we know;
+//! - `e ≤ E` and `Y ⊆ X`: nothing: we are ahead, and our announcement brings it along;
+//! - otherwise each side knows something the other does not: go to
+//!   (max(E, e) + 1, X ∪ Y).
+//!
+//! This converges: exclusions only grow and are bounded by the tree, and every change is
+//! announced, so after the last fault every agent ends up with the same union; from then
+//! on only the first rule applies, which brings everyone to the highest epoch announced
+//! with that union. A peer's stage messages count only while the (epoch, exclusions) it
+//! last announced equal ours, so two agents never mix the data of different plans.
+//!
+//! Once `Completed`, an agent ignores replans: everything is done. A replan started by
+//! a peer racing that last Done barrier therefore ends in a stage timeout.
+
+use super::{Agent, Event};
+use crate::dtc::{Estimate, Stats};
+use crate::gpgp::message::{Message, Stage};
+use crate::model::NodeId;
+use crate::schedule::Timed;
+use std::collections::{BTreeSet, HashMap};
+
+impl Agent {
+    /// A method of ours failed or can no longer be done: it is excluded and the team
+    /// replans.
+    pub fn method_failed(&mut self, now_s: f64, label: &str, reason: &str) {
+        self.exclude(now_s, &[label.to_string()], &format!("`{label}` failed: {reason}"));
+    }
+
+    /// These methods (ours or anyone's) can no longer be done, e.g. every drive method of
+    /// a UGV whose drive failed: excluded, and the team replans. Methods already finished
+    /// stay done and unknown labels are skipped; when nothing new is excluded, nothing
+    /// happens.
+    pub fn exclude(&mut self, now_s: f64, labels: &[String], reason: &str) {
+        if self.stage >= Stage::Done {
+            return;
+        }
+        let mut new = false;
+        for label in labels {
+            let Some(id) = self.tree.find(label).filter(|&id| self.tree.method(id).is_some()) else {
+                tracing::warn!(agent = %self.name, %label, "cannot exclude: not a method of the mission");
+                continue;
+            };
+            if !self.finished.contains_key(&id) {
+                new |= self.excluded.insert(label.clone());
+            }
+        }
+        if new {
+            self.new_epoch(now_s, reason);
+        }
+    }
+
+    /// A peer is gone (silent, lost, its process died): every method only it can do is
+    /// excluded, it is no longer waited for (barriers, done, referee), and the survivors
+    /// replan. It stays out of this mission: whatever it sends later is ignored.
+    pub fn peer_lost(&mut self, now_s: f64, peer: &str, reason: &str) {
+        if self.stage >= Stage::Done || !self.peers.iter().any(|p| p == peer) {
+            return;
+        }
+        self.peers.retain(|p| p != peer);
+        self.lost.insert(peer.to_string());
+        self.transport.forget(peer);
+        self.peer_epoch.remove(peer);
+        self.done_peers.remove(peer);
+        self.referee = self.peers.iter().chain(std::iter::once(&self.name)).min().cloned().unwrap_or_else(|| self.name.clone());
+        for m in self.tree.methods_in_order() {
+            let orphan = self.tree.agents_of(m).iter().all(|a| self.lost.contains(a));
+            if orphan && !self.finished.contains_key(&m) {
+                self.excluded.insert(self.tree.label(m).to_string());
+            }
+        }
+        tracing::warn!(agent = %self.name, %peer, %reason, "peer lost; replanning without it");
+        self.new_epoch(now_s, &format!("peer `{peer}` lost: {reason}"));
+    }
+
+    /// Costs changed (e.g. a battery drains faster, a path got longer): replan with fresh
+    /// estimates and no new exclusion.
+    pub fn replan(&mut self, now_s: f64, reason: &str) {
+        if self.stage >= Stage::Done {
+            return;
+        }
+        self.new_epoch(now_s, reason);
+    }
+
+    /// The current replanning epoch (0 = the first plan).
+    pub fn epoch(&self) -> u32 {
+        self.epoch
+    }
+
+    /// Labels excluded so far.
+    pub fn excluded(&self) -> &BTreeSet<String> {
+        &self.excluded
+    }
+
+    fn new_epoch(&mut self, now_s: f64, reason: &str) {
+        if self.stage == Stage::Idle {
+            // Peers would not know of it yet: replan as soon as coordination starts.
+            self.pending_replan = Some(reason.to_string());
+            return;
+        }
+        let epoch = self.epoch + 1;
+        self.begin_epoch(now_s, epoch, reason.to_string());
+        self.advance(now_s);
+    }
+
+    /// A peer announced (epoch, exclusions); see the module documentation for the rule.
+    pub(super) fn on_replan(&mut self, now_s: f64, from: &str, epoch: u32, excluded: &[String], reason: &str) {
+        let theirs: BTreeSet<String> = excluded.iter().cloned().collect();
+        self.peer_epoch.insert(from.to_string(), (epoch, theirs.clone()));
+        if self.stage == Stage::Idle || self.stage >= Stage::Done {
+            return;
+        }
+        let why = format!("{from}: {reason}");
+        let ahead = epoch > self.epoch;
+        if ahead && theirs.is_superset(&self.excluded) {
+            self.excluded = theirs;
+            self.begin_epoch(now_s, epoch, why);
+        } else if ahead || !theirs.is_subset(&self.excluded) {
+            self.excluded.extend(theirs);
+            let next = self.epoch.max(epoch) + 1;
+            self.begin_epoch(now_s, next, why);
+        }
+    }
+
+    /// Whether `from` last announced the epoch and exclusions we are in (a peer that
+    /// never announced one is in the first plan).
+    pub(super) fn in_our_epoch(&self, from: &str) -> bool {
+        match self.peer_epoch.get(from) {
+            Some((e, x)) => *e == self.epoch && *x == self.excluded,
+            None => self.epoch == 0 && self.excluded.is_empty(),
+        }
+    }
+
+    /// Messages that belong to one epoch's stages; the rest count whenever they come.
+    pub(super) fn is_stage_message(m: &Message) -> bool {
+        !matches!(
+            m,
+            Message::Goal { .. } | Message::TaskView { .. } | Message::Progress { .. } | Message::Abort { .. } | Message::Replan { .. } | Message::Ack { .. }
+        )
+    }
+
+    /// Forgets the current plan and starts the stages again in `epoch`.
+    pub(super) fn begin_epoch(&mut self, now_s: f64, epoch: u32, reason: String) {
+        tracing::info!(agent = %self.name, epoch, %reason, excluded = self.excluded.len(), "replanning");
+        self.epoch = epoch;
+        self.epoch_start_s = now_s;
+        self.requested.clear();
+        // Answers about finished methods stay true: they are not asked again.
+        self.nonlocal.retain(|m, _| self.finished.contains_key(m));
+        self.barriers.clear();
+        self.bids.clear();
+        self.award = None;
+        self.plan = None;
+        self.alternative = None;
+        self.choices.clear();
+        self.round = 0;
+        self.sent_offers.clear();
+        self.inbound.clear();
+        self.outbound.clear();
+        self.times.clear();
+        // The owner stops what runs; the new plan starts it again if it still wants it.
+        self.started.retain(|m, _| self.finished.contains_key(m));
+        self.announced = None;
+        self.done_peers.clear();
+        self.own_done = false;
+        let excluded: Vec<String> = self.excluded.iter().cloned().collect();
+        self.events.push_back(Event::Replanning { epoch, reason: reason.clone(), excluded: excluded.clone() });
+        self.broadcast(now_s, Message::Replan { epoch, excluded, reason });
+        self.evaluator.begin_epoch(epoch);
+        let mine: Vec<NodeId> = self.tree.methods_in_order().into_iter().filter(|&m| self.can_do(m)).collect();
+        for m in mine {
+            if self.finished.contains_key(&m) {
+                continue;
+            }
+            let e = if self.excluded.contains(self.tree.label(m)) { None } else { self.evaluator.evaluate(&self.tree, m) };
+            self.own.insert(m, e);
+        }
+        if self.peers.iter().all(|p| self.views_from.contains(p)) {
+            self.enter_evaluate(now_s);
+        } else if self.stage != Stage::Init {
+            self.enter(now_s, Stage::Init);
+        }
+    }
+
+    /// Epoch rules on top of the estimates: excluded methods cannot be done; finished
+    /// ones are done (their quality, no cost, no time) by whoever did them.
+    pub(super) fn settle(&self, stats: &mut Stats) {
+        for label in &self.excluded {
+            if let Some(id) = self.tree.find(label).filter(|id| !self.finished.contains_key(id)) {
+                stats.set_estimate(id, None);
+            }
+        }
+        for &id in self.finished.keys() {
+            let Some(quality) = stats.get(id).map(|s| s.quality.expected()) else { continue };
+            stats.set_estimate(id, Some(Estimate { quality, cost: 0.0, duration_s: 0.0 }));
+            if let Some(by) = self.done_by.get(&id) {
+                stats.assign(id, by);
+            }
+        }
+    }
+
+    /// Real times of every finished method (a peer's start is not known: its end).
+    pub(super) fn done_times(&self) -> HashMap<NodeId, Timed> {
+        self.finished
+            .iter()
+            .map(|(&m, &end_s)| {
+                let start_s = self.started.get(&m).copied().unwrap_or(end_s).min(end_s);
+                (m, Timed { method: m, start_s, end_s })
+            })
+            .collect()
+    }
+
+    /// Why no alternative is left, with what replanning took away.
+    pub(super) fn no_alternative(&self, why: &str) -> String {
+        if self.epoch == 0 && self.excluded.is_empty() {
+            return why.to_string();
+        }
+        let lost: Vec<&str> = self.lost.iter().map(String::as_str).collect();
+        let excluded: Vec<&str> = self.excluded.iter().map(String::as_str).collect();
+        let lost = if lost.is_empty() { String::new() } else { format!(" without {}", lost.join(", ")) };
+        format!("{why} after replanning (epoch {}{lost}; excluded: {})", self.epoch, excluded.join(", "))
+    }
+}
