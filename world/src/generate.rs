@@ -33,6 +33,10 @@ pub struct YardOptions {
     /// Fractions of boxes and upright tanks; the rest are lying pipes.
     pub box_fraction: f64,
     pub tank_fraction: f64,
+    /// Fraction of the boxes placed against an earlier box (sharing part of a
+    /// side, or overlapping it by up to a quarter of its side): rows of
+    /// containers, clustered buildings. 0 for independent boxes.
+    pub cluster_fraction: f64,
 }
 
 impl Default for YardOptions {
@@ -45,7 +49,16 @@ impl Default for YardOptions {
             keep_out_m: 3.0,
             box_fraction: 0.6,
             tank_fraction: 0.2,
+            cluster_fraction: 0.0,
         }
+    }
+}
+
+impl YardOptions {
+    /// The default yard with most boxes clustered: touching and overlapping
+    /// rows, the case where footprints merge.
+    pub fn clustered() -> YardOptions {
+        YardOptions { cluster_fraction: 0.7, box_fraction: 0.8, tank_fraction: 0.1, ..YardOptions::default() }
     }
 }
 
@@ -82,9 +95,19 @@ pub fn random_yard_with(seed: u64, obstacles: usize, o: &YardOptions) -> Scenari
     while out.len() < obstacles && attempts < obstacles * 1000 + 1000 {
         attempts += 1;
         let (lo, hi) = blocks[rng.random_range(0..blocks.len())];
-        let shape = draw_shape(&mut rng, o, lo, hi);
+        let mut shape = draw_shape(&mut rng, o, lo, hi);
+        // (The default draws no extra number, so its yards stay as they were.)
+        if let Shape::Box { min, max } = shape
+            && o.cluster_fraction > 0.0
+            && !out.is_empty()
+            && rng.random_range(0.0..1.0) < o.cluster_fraction
+        {
+            let Obstacle { shape: other, .. } = &out[rng.random_range(0..out.len())];
+            shape = against(&mut rng, other, max - min).unwrap_or(shape);
+        }
         let (a, b) = shape.aabb();
-        let inside = a.x >= lo.0 - 1e-9 && a.y >= lo.1 - 1e-9 && b.x <= hi.0 + 1e-9 && b.y <= hi.1 + 1e-9;
+        let within = |(lo, hi): &((f64, f64), (f64, f64))| a.x >= lo.0 - 1e-9 && a.y >= lo.1 - 1e-9 && b.x <= hi.0 + 1e-9 && b.y <= hi.1 + 1e-9;
+        let inside = within(&(lo, hi)) || (o.cluster_fraction > 0.0 && blocks.iter().any(within));
         let in_bounds = (0..3).all(|i| a[i] >= 0.0 && b[i] <= o.size[i]);
         let near = keep_clear.iter().any(|p| {
             let dx = (a.x - p.x).max(p.x - b.x).max(0.0);
@@ -145,6 +168,25 @@ fn draw_shape(rng: &mut ChaCha8Rng, o: &YardOptions, lo: (f64, f64), hi: (f64, f
         let from = Vector3::new(x, y, z);
         Shape::Cylinder { from, to: from + Vector3::new(angle.cos(), angle.sin(), 0.0) * length, radius }
     }
+}
+
+/// A box of `size` placed against box `other` (none if `other` is no box): on
+/// a random side, flush with it (touching) or overlapping it by up to a quarter
+/// of the side, shifted along it; sometimes with a coordinate copied exactly, so
+/// corners and edges coincide.
+fn against(rng: &mut ChaCha8Rng, other: &Shape, size: Vector3<f64>) -> Option<Shape> {
+    let Shape::Box { min: a, max: b } = *other else { return None };
+    let axis = rng.random_range(0..2usize);
+    let along = 1 - axis;
+    let overlap = if rng.random_range(0..2u32) == 0 { 0.0 } else { rng.random_range(0.0..0.25) * size[axis] };
+    let mut min = Vector3::new(0.0, 0.0, 0.0);
+    min[axis] = if rng.random_range(0..2u32) == 0 { b[axis] - overlap } else { a[axis] - size[axis] + overlap };
+    min[along] = match rng.random_range(0..3u32) {
+        0 => a[along],
+        1 => b[along] - size[along],
+        _ => rng.random_range(a[along] - size[along] * 0.9..b[along] - size[along] * 0.1),
+    };
+    Some(Shape::Box { min, max: min + size })
 }
 
 /// A TOML number that reads back to the same `f64`.

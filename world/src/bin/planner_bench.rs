@@ -5,13 +5,17 @@
 //! cargo run --release -p world --bin planner_bench -- [--scenario FILE] [--budgets 0.01,0.05,0.2,1,5]
 //!     [--seeds 3] [--ompl native|python|none] [--python PATH]
 //! cargo run --release -p world --bin planner_bench -- --yards 100,300,1000,3000 [--yard-seed 1]
-//!     [--budgets 0.05,0.2,1] [--best-budget 30] [--ompl native,python]
+//!     [--budgets 0.05,0.2,1] [--best-budget 30] [--ompl native,python] [--robots uav,ugv]
 //! ```
 //! With `--yards`, each size is a random yard from `world::generate` (seeded),
 //! written as a scenario file the peer scripts read, and the UAV's lifted start
-//! to the grip point is planned by ours and by OMPL (native C++ and the Python
-//! bindings) in one run; every path is re-checked by `yards::check_path`, which
-//! uses the scenario's own analytic distances, not the collision model.
+//! to the grip point and the UGV's start to its goal are planned by ours and by
+//! OMPL (native C++ and the Python bindings) in one run, same budgets and
+//! clearances; every path is re-checked by `yards::check_path` (a ball) or
+//! `yards::check_floor_path` (a disc at every height), which use the scenario's
+//! own analytic distances, not the collision model. The UGV rows print ours over
+//! OMPL's best at the same budget (the peers grow obstacles as boxes, a superset
+//! of the disc robot's; ours is exact for the disc).
 //! OMPL runs through the peer scripts in `../shared/bench` (relative to the
 //! repository): `ompl_native.py` (C++ OMPL, `apt-get install libompl-dev ...`)
 //! or `ompl_bench.py` (OMPL's Python bindings, `pip install ompl numpy` in a
@@ -47,7 +51,9 @@ Usage: planner_bench [--scenario FILE] [--budgets 0.01,0.05,0.2,1,5] [--seeds 3]
                   --ompl may then name both peers: native,python
   --yard-seed S   the yards' seed (default 1)
   --best-budget S OMPL's long run for the best known length (default 30 s; 0 to skip)
-  --clearance M   extra clearance of the yard problems (default 0)";
+  --clearance M   extra clearance of the yard problems (default 0)
+  --robots R,R    the yard problems: uav (lifted start to the grip point), ugv (start to
+                  its goal, a disc robot); default both";
 
 struct Args {
     scenario: PathBuf,
@@ -59,6 +65,8 @@ struct Args {
     yard_seed: u64,
     best_budget_s: f64,
     clearance_m: f64,
+    /// `--robots`: the yard problems to run (uav, ugv).
+    robots: Vec<String>,
 }
 
 fn repo_root() -> PathBuf {
@@ -79,6 +87,7 @@ fn parse_args() -> Result<Args> {
         yard_seed: 1,
         best_budget_s: 30.0,
         clearance_m: 0.0,
+        robots: vec!["uav".into(), "ugv".into()],
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -93,6 +102,7 @@ fn parse_args() -> Result<Args> {
             "--yard-seed" => a.yard_seed = value()?.parse().context("--yard-seed: a number")?,
             "--best-budget" => a.best_budget_s = value()?.parse().context("--best-budget: seconds")?,
             "--clearance" => a.clearance_m = value()?.parse().context("--clearance: metres")?,
+            "--robots" => a.robots = value()?.split(',').map(|s| s.trim().to_string()).collect(),
             "--help" | "-h" => {
                 println!("{USAGE}");
                 std::process::exit(0);

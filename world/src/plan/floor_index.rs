@@ -23,12 +23,19 @@ pub(crate) struct Circle {
     pub cone_from: P2,
     pub cone_to: P2,
     pub full: bool,
+    /// The cone's angle (a full turn when `full`).
+    pub width: f64,
+    /// Directions where the circle is inside other grown footprints (see
+    /// `free_arcs`): `FloorIndex::blocked[blocked.0..blocked.1]`.
+    pub blocked: (u32, u32),
+    /// Blocked in every direction: no shortest path touches it.
+    pub buried: bool,
 }
 
 impl Circle {
     /// A circle that is a boundary in every direction (a disc, the start, the goal).
     pub(crate) fn round(centre: P2, radius: f64, owner: u32) -> Circle {
-        Circle { centre, radius, owner, cone_from: P2::x(), cone_to: P2::x(), full: true }
+        Circle { centre, radius, owner, cone_from: P2::x(), cone_to: P2::x(), full: true, width: std::f64::consts::TAU, blocked: (0, 0), buried: false }
     }
 
     /// Whether the unit direction `n` lies in the circle's cone (`tol` ≈ radians of slack).
@@ -90,6 +97,11 @@ pub(crate) struct FloorIndex {
     /// Footprints overlapping cell `c` (grown): `items[offsets[c]..offsets[c + 1]]`.
     offsets: Vec<u32>,
     items: Vec<u32>,
+    /// The circles' blocked directions, as direction pairs (`free_arcs::as_directions`).
+    blocked: Vec<(P2, P2)>,
+    /// Like `offsets`/`items`, only the footprints with a circle not buried.
+    exposed_offsets: Vec<u32>,
+    exposed_items: Vec<u32>,
 }
 
 fn bbox(f: &Footprint) -> (P2, P2) {
@@ -111,7 +123,9 @@ fn circles_of(f: &Footprint, owner: u32, radius: f64, out: &mut Vec<Circle>) {
                 P2::new(d.y, -d.x)
             };
             for (i, &centre) in v.iter().enumerate() {
-                out.push(Circle { centre, radius, owner, cone_from: normal((i + n - 1) % n), cone_to: normal(i), full: false });
+                let (cone_from, cone_to) = (normal((i + n - 1) % n), normal(i));
+                let width = (cone_from.x * cone_to.y - cone_from.y * cone_to.x).atan2(cone_from.dot(&cone_to));
+                out.push(Circle { centre, radius, owner, cone_from, cone_to, full: false, width, blocked: (0, 0), buried: false });
             }
         }
     }
@@ -138,7 +152,7 @@ impl FloorIndex {
         let cell = 1.5 * (area / (n.max(1) as f64)).sqrt().max(span.x.max(span.y) / 1024.0).max(1e-3);
         let nx = ((span.x / cell).ceil() as usize).max(1);
         let ny = ((span.y / cell).ceil() as usize).max(1);
-        let mut index = FloorIndex { footprints, radius, lo, hi, circles, first, grown, origin, cell, nx, ny, offsets: Vec::new(), items: Vec::new() };
+        let mut index = FloorIndex { footprints, radius, lo, hi, circles, first, grown, origin, cell, nx, ny, offsets: Vec::new(), items: Vec::new(), blocked: Vec::new(), exposed_offsets: Vec::new(), exposed_items: Vec::new() };
         let mut count = vec![0u32; nx * ny + 1];
         for pass in 0..2 {
             for i in 0..n {
@@ -163,7 +177,66 @@ impl FloorIndex {
                 index.items = vec![0; count[nx * ny] as usize];
             }
         }
+        index.merge_footprints();
+        let exposed: Vec<bool> = (0..n).map(|i| index.circles[index.first[i] as usize..index.first[i + 1] as usize].iter().any(|c| !c.buried)).collect();
+        index.exposed_offsets.push(0);
+        for c in 0..nx * ny {
+            let cell = &index.items[index.offsets[c] as usize..index.offsets[c + 1] as usize];
+            index.exposed_items.extend(cell.iter().filter(|&&i| exposed[i as usize]));
+            index.exposed_offsets.push(index.exposed_items.len() as u32);
+        }
         index
+    }
+
+    /// Footprints registered in cell (column, row) that have a circle not buried.
+    pub(crate) fn exposed_cell_items(&self, ix: usize, iy: usize) -> &[u32] {
+        let c = iy * self.nx + ix;
+        &self.exposed_items[self.exposed_offsets[c] as usize..self.exposed_offsets[c + 1] as usize]
+    }
+
+    /// Marks each circle's directions inside the union of the other grown
+    /// footprints (`free_arcs`), so touching and overlapping footprints act as one.
+    fn merge_footprints(&mut self) {
+        let mut scratch = Scratch::default();
+        let mut near: Vec<u32> = Vec::new();
+        let mut spans = Vec::new();
+        for k in 0..self.circles.len() {
+            let c = self.circles[k];
+            let (a, b) = (c.centre - P2::repeat(c.radius), c.centre + P2::repeat(c.radius));
+            near.clear();
+            scratch.next_round(self.footprints.len());
+            if let Some((x0, y0, x1, y1)) = self.cell_range(a, b) {
+                for iy in y0..=y1 {
+                    for ix in x0..=x1 {
+                        for &i in self.cell_items(ix, iy) {
+                            let (ga, gb) = self.grown[i as usize];
+                            if scratch.first_visit(i) && !(b.x < ga.x || a.x > gb.x || b.y < ga.y || a.y > gb.y) {
+                                near.push(i);
+                            }
+                        }
+                    }
+                }
+            }
+            let outside_box = a.x < self.lo.x || a.y < self.lo.y || b.x > self.hi.x || b.y > self.hi.y;
+            near.retain(|&i| i != c.owner);
+            if near.is_empty() && !outside_box {
+                continue;
+            }
+            let fps: Vec<&Footprint> = near.iter().map(|&i| &self.footprints[i as usize]).collect();
+            let (angles, buried) = super::free_arcs::blocked_angles(&c, &fps, self.radius, self.lo, self.hi);
+            spans.clear();
+            super::free_arcs::as_directions(&angles, &mut spans);
+            let start = self.blocked.len() as u32;
+            self.blocked.extend_from_slice(&spans);
+            self.circles[k].blocked = (start, self.blocked.len() as u32);
+            self.circles[k].buried = buried;
+        }
+    }
+
+    /// Whether unit direction `n` from circle `c`'s centre is proven blocked.
+    #[inline]
+    pub(crate) fn blocked_towards(&self, c: &Circle, n: P2) -> bool {
+        c.blocked.0 != c.blocked.1 && super::free_arcs::is_blocked(&self.blocked[c.blocked.0 as usize..c.blocked.1 as usize], n)
     }
 
     /// The index for these footprints and radius, shared with earlier queries of the same world.

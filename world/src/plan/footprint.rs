@@ -94,6 +94,10 @@ impl Footprint {
     pub(crate) fn point_distance(&self, p: P2) -> f64 {
         match self {
             Footprint::Disc { centre, radius } => ((p - centre).norm() - radius).max(0.0),
+            // An axis-aligned box (as `Footprint::of` writes one): the distance to its extent.
+            Footprint::Polygon(v) if v.len() == 4 && v[0].y == v[1].y && v[1].x == v[2].x && v[2].y == v[3].y && v[3].x == v[0].x && v[0].x <= v[1].x && v[0].y <= v[3].y => {
+                (v[0] - p).sup(&(p - v[2])).sup(&P2::zeros()).norm()
+            }
             Footprint::Polygon(v) => {
                 let n = v.len();
                 let inside = (0..n).all(|i| cross(v[(i + 1) % n] - v[i], p - v[i]) >= 0.0);

@@ -3,16 +3,18 @@
 //!
 //! A search state is a tangent point: the robot arrives on a circle (a grown
 //! corner or disc) along a tangent and goes on round it in one sense. Expanding
-//! a state generates the tangents that leave its circle in that sense towards
-//! the circles near it, skipping the ones a nearer footprint provably hides
-//! (seen from a corner, a footprint nearer than a tangent point whose angular
-//! extent covers the tangent's direction blocks it); edges are collision-checked
-//! only when popped. The heuristic is the straight distance to the goal. A first
-//! search with the heuristic weighted finds a path fast; its length bounds the
-//! exact search that follows (nothing that cannot beat it is generated: whole
-//! blocks of the grid are skipped), which stops when the queue's least f reaches
-//! the best length: that path is the optimum. If the deadline comes first, the
-//! best path so far is returned, marked not proven optimal.
+//! a state follows the tangents that leave its circle in that sense (found by
+//! `scan` when the circle is first expanded, and kept for its later expansions:
+//! they do not depend on where on the circle the robot arrived); edges are
+//! collision-checked only when popped. Circles buried inside merged footprints
+//! are never reached, and no tangent arrives or leaves where another grown
+//! footprint covers its circle (`free_arcs`). The heuristic is the straight
+//! distance to the goal. A first search with the heuristic weighted finds a
+//! path fast; its length bounds the exact search that follows (nothing that
+//! cannot beat it is generated: whole blocks of the grid are skipped), which
+//! stops when the queue's least f reaches the best length: that path is the
+//! optimum. If the deadline comes first, the best path so far is returned,
+//! marked not proven optimal.
 
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashSet};
@@ -21,12 +23,8 @@ use std::hash::{BuildHasherDefault, Hasher};
 use std::time::Instant;
 
 use super::floor_index::{Circle, FloorIndex, Scratch, EPS};
-use super::footprint::{Footprint, P2};
-
-/// Angular slack of the cone prefilter (the exact point test decides).
-const CONE_TOL: f64 = 1e-3;
-/// Occluders' angular extents are shrunk by this, so "hidden" is strict.
-const SHRINK: f64 = 1e-7;
+use super::footprint::P2;
+use super::scan::{angle_of, tangent, Reach, Scanner, Succ, CONE_TOL};
 
 /// A multiplicative hash for the search's integer keys.
 #[derive(Default)]
@@ -78,130 +76,7 @@ struct Node {
     depart: P2,
 }
 
-/// The tangent from circle (a, ra) left in sense `sa` to circle (b, rb) reached in sense `sb`:
-/// the unit normal `w` (the departure point is `a + ra·sa·w`, the arrival `b + rb·sb·w`).
-fn tangent(a: P2, ra: f64, sa: f64, b: P2, rb: f64, sb: f64) -> Option<P2> {
-    let d = b - a;
-    let dist = d.norm();
-    if dist < 1e-12 {
-        return None;
-    }
-    let k = (ra * sa - rb * sb) / dist;
-    if k.abs() > 1.0 {
-        return None;
-    }
-    let h = (1.0 - k * k).max(0.0).sqrt();
-    let u = d / dist;
-    let perp = P2::new(-u.y, u.x);
-    Some(u * k - perp * h)
-}
 
-fn angle_of(v: P2) -> f64 {
-    v.y.atan2(v.x)
-}
-
-/// A pseudo-angle of direction `v` in [0, 4): monotone in the true angle, a
-/// quarter turn per unit, at most twice as steep as radians (so slacks in
-/// radians are kept by halving them).
-fn pseudo(v: P2) -> f64 {
-    let s = v.x.abs() + v.y.abs();
-    if s == 0.0 {
-        return 0.0;
-    }
-    let t = v.y / s;
-    if v.x >= 0.0 {
-        if t >= 0.0 { t } else { 4.0 + t }
-    } else {
-        2.0 - t
-    }
-}
-
-const TURN: f64 = 4.0;
-
-/// Directions (pseudo-angles) that nearer footprints hide, merged; and the
-/// occluders not yet counted, with the distance beyond which they hide.
-#[derive(Default)]
-struct Shadows {
-    /// (from, width, far).
-    pending: Vec<(f64, f64, f64)>,
-    /// Disjoint, sorted, within [0, TURN].
-    union: Vec<(f64, f64)>,
-    /// The gap below which two shadows count as one (a ray through it grazes a corner).
-    gap: f64,
-}
-
-impl Shadows {
-    fn clear(&mut self, gap: f64) {
-        self.pending.clear();
-        self.union.clear();
-        self.gap = gap;
-    }
-
-    fn insert(&mut self, mut a: f64, mut b: f64) {
-        // Intervals [a, b] that overlap or nearly touch the new one are merged into it.
-        let i = self.union.partition_point(|s| s.1 + self.gap < a);
-        let mut j = i;
-        while j < self.union.len() && self.union[j].0 <= b + self.gap {
-            a = a.min(self.union[j].0);
-            b = b.max(self.union[j].1);
-            j += 1;
-        }
-        self.union.splice(i..j, [(a, b)]);
-    }
-
-    /// Counts the occluders nearer than `reach`.
-    fn promote(&mut self, reach: f64) {
-        let mut k = 0;
-        while k < self.pending.len() {
-            let (from, width, far) = self.pending[k];
-            if far >= reach {
-                k += 1;
-                continue;
-            }
-            self.pending.swap_remove(k);
-            let (from, width) = (from + SHRINK, width - 2.0 * SHRINK);
-            if width <= 0.0 {
-                continue;
-            }
-            let from = if from >= TURN { from - TURN } else { from };
-            if from + width <= TURN {
-                self.insert(from, from + width);
-            } else {
-                self.insert(from, TURN);
-                self.insert(0.0, from + width - TURN);
-            }
-        }
-    }
-
-    fn covers_all(&self) -> bool {
-        self.union.len() == 1 && self.union[0].0 <= self.gap && self.union[0].1 >= TURN - self.gap
-    }
-
-    /// Whether pseudo-angle `a` is strictly inside the union.
-    fn hides(&self, a: f64) -> bool {
-        let i = self.union.partition_point(|s| s.0 <= a);
-        i > 0 && a < self.union[i - 1].1
-    }
-
-    /// Whether the whole interval (from, width) is strictly inside the union.
-    fn hides_all(&self, from: f64, width: f64) -> bool {
-        if width >= TURN {
-            return false;
-        }
-        let from = from.rem_euclid(TURN);
-        let covered = |a: f64, b: f64| {
-            let i = self.union.partition_point(|s| s.0 < a);
-            i > 0 && b < self.union[i - 1].1
-        };
-        if from + width <= TURN {
-            covered(from, from + width)
-        } else {
-            covered(from, TURN - 1e-12) && self.union.first().is_some_and(|f| f.0 <= 0.0) && covered(1e-12, from + width - TURN)
-        }
-    }
-}
-
-/// The first search's heuristic weight: measured on random 1,000- and 3,000-obstacle
 /// yards, 1.2–1.4 gives the tightest bound for its cost (3 is twice as slow overall).
 const GREEDY_WEIGHT: f64 = 1.3;
 
@@ -217,6 +92,9 @@ pub(crate) fn shortest(index: &FloorIndex, start: P2, goal: P2, deadline: Option
     }
     let mut exact = Search::new(index, start, goal);
     exact.bound = path.cost;
+    // The first search scanned with no bound: its tangents are valid here too.
+    exact.succ_of = std::mem::take(&mut greedy.succ_of);
+    exact.succ = std::mem::take(&mut greedy.succ);
     let second = exact.run(deadline);
     let expansions = first.expansions + second.expansions;
     match second.found {
@@ -231,21 +109,21 @@ struct Search<'a> {
     start: P2,
     goal: P2,
     scratch: Scratch,
-    seen: Scratch,
     nodes: Vec<Node>,
     /// Unchecked edges by (f, g, slot in `waiting`), least first; f and g are never
     /// negative, so their bit patterns sort as they do.
     heap: BinaryHeap<Reverse<(u64, u64, u32)>>,
     waiting: Vec<(u64, Node)>,
     closed: HashSet<u64, Build>,
-    shadows: Shadows,
     incumbent: Option<(f64, Node)>,
     /// The queue is ordered by g + weight·h; above 1 the search stops at its first path.
     weight: f64,
     /// A known path's length: nothing as long is worth looking at.
     bound: f64,
-    list: Vec<u32>,
-    found: Vec<Node>,
+    scanner: Scanner,
+    /// The tangents of the circles expanded so far: `succ[succ_of[c].0..succ_of[c].1]`.
+    succ_of: Vec<(u32, u32)>,
+    succ: Vec<Succ>,
 }
 
 const START: u32 = u32::MAX - 1;
@@ -258,17 +136,16 @@ impl<'a> Search<'a> {
             start,
             goal,
             scratch: Scratch::default(),
-            seen: Scratch::default(),
             nodes: Vec::new(),
             heap: BinaryHeap::new(),
             waiting: Vec::new(),
             closed: HashSet::default(),
-            shadows: Shadows::default(),
             incumbent: None,
             weight: 1.0,
             bound: f64::INFINITY,
-            list: Vec::new(),
-            found: Vec::new(),
+            scanner: Scanner::default(),
+            succ_of: vec![(u32::MAX, 0); index.circles.len()],
+            succ: Vec::new(),
         }
     }
 
@@ -287,7 +164,7 @@ impl<'a> Search<'a> {
 
     /// Runs until the optimum is proven (or, weighted, a path is found), the graph
     /// is exhausted or `deadline` passes.
-    fn run(mut self, deadline: Option<Instant>) -> Outcome {
+    fn run(&mut self, deadline: Option<Instant>) -> Outcome {
         let start = Node { circle: START, sense: 1.0, point: self.start, angle: 0.0, g: 0.0, parent: u32::MAX, arc_from: 0.0, arc_sweep: 0.0, depart: self.start };
         self.nodes.push(start);
         self.expand(0);
@@ -326,7 +203,7 @@ impl<'a> Search<'a> {
             return false;
         }
         let parent = self.nodes[n.parent as usize];
-        if n.arc_sweep != 0.0 && !idx.point_free(n.depart) {
+        if n.arc_sweep != 0.0 && (!idx.point_free(n.depart) || !self.arc_middle_free(&self.circle(parent.circle), n.arc_from, n.arc_sweep)) {
             return false;
         }
         if !idx.segment_free(n.depart, n.point, None, &mut self.scratch) {
@@ -335,13 +212,17 @@ impl<'a> Search<'a> {
         n.arc_sweep == 0.0 || self.arc_free(&self.circle(parent.circle), n.arc_from, n.arc_sweep)
     }
 
-    fn arc_free(&mut self, c: &Circle, from: f64, sweep: f64) -> bool {
-        let idx = self.index;
+    /// The arc's middle is clear of its own footprint (an arc that turns past its
+    /// corner's cone is not).
+    fn arc_middle_free(&self, c: &Circle, from: f64, sweep: f64) -> bool {
         let mid = from + sweep / 2.0;
         let mid_point = c.centre + P2::new(mid.cos(), mid.sin()) * c.radius;
-        if idx.footprints[c.owner as usize].point_distance(mid_point) < idx.radius - EPS {
-            return false;
-        }
+        self.index.footprints[c.owner as usize].point_distance(mid_point) >= self.index.radius - EPS
+    }
+
+    /// The arc (its middle checked already) is clear of every other footprint.
+    fn arc_free(&mut self, c: &Circle, from: f64, sweep: f64) -> bool {
+        let idx = self.index;
         let mut prev = c.centre + P2::new(from.cos(), from.sin()) * c.radius;
         let end = from + sweep;
         let last = c.centre + P2::new(end.cos(), end.sin()) * c.radius;
@@ -384,40 +265,37 @@ impl<'a> Search<'a> {
         out
     }
 
-    /// A candidate edge from node `from` (on circle `a`) to circle `b_id` in sense `sb`,
-    /// unless a cone or `hidden` (given the arrival point) rules it out.
-    #[allow(clippy::too_many_arguments)]
-    fn candidate(&self, parent: u32, from: &Node, a: &Circle, b_id: u32, b: &Circle, sb: f64, hidden: impl Fn(P2) -> bool) -> Option<Node> {
-        let w = tangent(a.centre, a.radius, from.sense, b.centre, b.radius, sb)?;
-        let (na, nb) = (w * from.sense, w * sb);
-        if (a.radius > 0.0 && !a.in_cone(na, CONE_TOL)) || (b.radius > 0.0 && !b.in_cone(nb, CONE_TOL)) {
-            return None;
-        }
-        let arrive = b.centre + nb * b.radius;
-        if from.g + (arrive - from.point).norm() + (self.goal - arrive).norm() >= self.limit() || hidden(arrive) {
-            return None;
-        }
+    /// The edge from node `from` (on circle `a`, node `parent`) along tangent `t`:
+    /// the arc round `a` to the departure point, then the tangent.
+    /// None when the arc would turn past the end of a corner's cone: its middle is
+    /// then inside the corner's own grown footprint, which the arc check rejects.
+    fn follow(&self, parent: u32, from: &Node, a: &Circle, t: &Succ) -> Option<Node> {
+        let b = self.circle(t.to);
+        let arrive = b.centre + t.w * (t.sb * b.radius);
         let (mut arc_from, mut arc_sweep, mut depart) = (0.0, 0.0, from.point);
         let mut len = 0.0;
         if a.radius > 0.0 {
-            let mut sweep = from.sense * (angle_of(na) - from.angle);
+            let mut sweep = from.sense * (t.depart_angle - from.angle);
             if sweep < 0.0 {
                 sweep += TAU;
             }
             if !(1e-12..=TAU - 1e-12).contains(&sweep) {
                 sweep = 0.0;
             }
+            if !a.full && sweep > a.width + 3.0 * CONE_TOL {
+                return None;
+            }
             if sweep > 0.0 {
                 arc_from = from.angle;
                 arc_sweep = sweep * from.sense;
-                depart = a.centre + na * a.radius;
+                depart = a.centre + t.w * (t.sa * a.radius);
                 len = a.radius * sweep;
             }
         }
         // The arrival angle is worked out only if the node is expanded.
         let angle = f64::NAN;
         len += (arrive - depart).norm();
-        Some(Node { circle: b_id, sense: sb, point: arrive, angle, g: from.g + len, parent, arc_from, arc_sweep, depart })
+        Some(Node { circle: t.to, sense: t.sb, point: arrive, angle, g: from.g + len, parent, arc_from, arc_sweep, depart })
     }
 
     fn key(from: &Node, to: &Node) -> u64 {
@@ -441,6 +319,33 @@ impl<'a> Search<'a> {
         self.waiting.push((key, n));
     }
 
+    /// The tangents leaving circle `id` (`a`), scanned at its first expansion and kept for
+    /// the others. At weight 1 the queue pops f = g + h in increasing order, so a later
+    /// expansion of the circle, at a point x' within `a.radius` of its centre c, has
+    /// g' >= g - 2·a.radius (h changes by at most |x - x'|) and a limit no larger:
+    /// a tangent point q it could use has |q - c| + |q - goal| < limit - g + 3·a.radius,
+    /// the scan's reach. A weighted search has no such order and scans with no bound.
+    fn successors(&mut self, id: u32, a: &Circle, from: &Node) -> (usize, usize) {
+        let cached = id != START && (id as usize) < self.succ_of.len();
+        if cached && self.succ_of[id as usize].0 != u32::MAX {
+            let (s, e) = self.succ_of[id as usize];
+            return (s as usize, e as usize);
+        }
+        let (x, slack) = match (id, self.weight == 1.0) {
+            (START, _) => (from.point, self.limit() - from.g),
+            (_, true) => (a.centre, self.limit() - from.g + 3.0 * a.radius + 1e-9),
+            (_, false) => (a.centre, f64::INFINITY),
+        };
+        let reach = Reach { x, goal: self.goal, slack };
+        let senses: &[f64] = if a.radius > 0.0 { &[1.0, -1.0] } else { &[1.0] };
+        let start = self.succ.len();
+        self.scanner.scan(self.index, id, a, senses, &reach, &mut self.succ);
+        if cached {
+            self.succ_of[id as usize] = (start as u32, self.succ.len() as u32);
+        }
+        (start, self.succ.len())
+    }
+
     /// Generates the tangents leaving node `i` (the last node pushed).
     fn expand(&mut self, i: usize) {
         let a = self.circle(self.nodes[i].circle);
@@ -448,233 +353,25 @@ impl<'a> Search<'a> {
             self.nodes[i].angle = angle_of(self.nodes[i].point - a.centre);
         }
         let from = self.nodes[i];
-        let idx = self.index;
         // The goal, checked at once: a valid path to it is the incumbent.
-        let goal_circle = self.circle(GOAL);
-        if let Some(n) = self.candidate(i as u32, &from, &a, GOAL, &goal_circle, 1.0, |_| false)
-            && self.incumbent.is_none_or(|(c, _)| n.g < c)
-            && self.edge_valid(&n)
+        if let Some(w) = tangent(a.centre, a.radius, from.sense, self.goal, 0.0, 1.0)
+            && (a.radius == 0.0 || (a.in_cone(w * from.sense, CONE_TOL) && !self.index.blocked_towards(&a, w * from.sense)))
         {
-            self.incumbent = Some((n.g, n));
-        }
-        // Seen from the circle's centre, nearer footprints hide farther tangent points: the
-        // departure point is within `a.radius` of the centre, so an occluder counts only
-        // where it is deeper than `a.radius - radius` (eroded by that much).
-        let erode = (a.radius - idx.radius).max(0.0);
-        let limit = self.limit();
-        let view = a.centre;
-        let max_far = (idx.hi - idx.lo).norm() + 1.0;
-        self.shadows.clear((0.25 * idx.radius / max_far).min(5e-7));
-        self.seen.next_round(idx.footprints.len());
-        let (cx, cy) = idx.cell_of(view);
-        let rings = idx.nx.max(idx.ny);
-        for k in 0..=rings {
-            let reach = (k as f64 - 1.0) * idx.cell - 1e-6;
-            self.shadows.promote(reach);
-            // Every point of this ring and beyond is too far: |q - x| + |q - goal| >= 2 |q - x| - |x - goal|.
-            let ring_near = (k as f64 - 1.0) * idx.cell - a.radius;
-            if self.shadows.covers_all() || 2.0 * ring_near - (self.goal - from.point).norm() >= limit - from.g {
-                break;
+            let t = Succ { to: GOAL, sa: from.sense, sb: 1.0, w, depart_angle: angle_of(w * from.sense) };
+            if let Some(n) = self.follow(i as u32, &from, &a, &t)
+                && n.g < self.limit() && self.incumbent.is_none_or(|(c, _)| n.g < c) && self.edge_valid(&n) {
+                self.incumbent = Some((n.g, n));
             }
-            self.list.clear();
-            let (seen, list, shadows) = (&mut self.seen, &mut self.list, &self.shadows);
-            // A tangent point q costs at least g + |q - x| + |q - goal|: blocks that cannot beat the limit are skipped.
-            let (x, goal, slack) = (from.point, self.goal, limit - from.g);
-            let skip = |lo: P2, hi: P2| box_distance(x, lo, hi) + box_distance(goal, lo, hi) >= slack || block_hidden(shadows, view, lo, hi);
-            ring_cells(cx, cy, k, idx.nx, idx.ny, &mut |x0, y0, x1, y1| {
-                visit_cells(idx, &skip, (x0, y0, x1, y1), &mut |ix, iy| {
-                    for &f in idx.cell_items(ix, iy) {
-                        if seen.first_visit(f) {
-                            list.push(f);
-                        }
-                    }
-                })
-            });
-            if self.list.is_empty() {
+        }
+        let (s, e) = self.successors(from.circle, &a, &from);
+        for k in s..e {
+            let t = self.succ[k];
+            if t.sa != from.sense {
                 continue;
             }
-            let list = std::mem::take(&mut self.list);
-            let mut found = std::mem::take(&mut self.found);
-            for &f in &list {
-                let fp = &idx.footprints[f as usize];
-                let (glo, ghi) = idx.grown_box(f);
-                if box_distance(from.point, glo, ghi) + box_distance(self.goal, glo, ghi) >= limit - from.g {
-                    continue;
-                }
-                let seen_as = extent(fp, view, 0.0);
-                if let Some((from, width, _, near)) = seen_as {
-                    // Wholly behind nearer footprints, grown by the radius: none of its
-                    // tangents is clear (a disc of the radius at distance d spans at most
-                    // asin(radius / d) either side; pseudo-angles change no faster than radians).
-                    if near > idx.radius * 1.01 {
-                        let grow = (idx.radius / near).asin() + 1e-9;
-                        if self.shadows.hides_all(from - grow, width + 2.0 * grow) {
-                            continue;
-                        }
-                    }
-                }
-                if let Some((from, width, far, _)) = if erode > 0.0 { extent(fp, view, erode) } else { seen_as } {
-                    self.shadows.pending.push((from, width, far));
-                }
-                let shadows = &self.shadows;
-                let hidden = |p: P2| shadows.hides(pseudo(p - view)) && (p - view).norm() > reach;
-                found.clear();
-                for b_id in idx.first[f as usize]..idx.first[f as usize + 1] {
-                    if b_id == from.circle {
-                        continue;
-                    }
-                    let b = idx.circles[b_id as usize];
-                    for sb in [1.0, -1.0] {
-                        found.extend(self.candidate(i as u32, &from, &a, b_id, &b, sb, hidden));
-                    }
-                }
-                for &n in &found {
-                    self.offer(n, &from);
-                }
+            if let Some(n) = self.follow(i as u32, &from, &a, &t) {
+                self.offer(n, &from);
             }
-            self.found = found;
-            self.list = list;
         }
     }
-}
-
-/// Calls `f` with the rows and columns of cells (x0, y0, x1, y1) at Chebyshev
-/// distance `k` from (cx, cy), clamped to the grid.
-fn ring_cells(cx: usize, cy: usize, k: usize, nx: usize, ny: usize, f: &mut impl FnMut(usize, usize, usize, usize)) {
-    let (cx, cy, k, nx, ny) = (cx as isize, cy as isize, k as isize, nx as isize, ny as isize);
-    if k == 0 {
-        f(cx as usize, cy as usize, cx as usize, cy as usize);
-        return;
-    }
-    let (x0, x1) = ((cx - k).max(0), (cx + k).min(nx - 1));
-    for y in [cy - k, cy + k] {
-        if (0..ny).contains(&y) && x0 <= x1 {
-            f(x0 as usize, y as usize, x1 as usize, y as usize);
-        }
-    }
-    let (y0, y1) = ((cy - k + 1).max(0), (cy + k - 1).min(ny - 1));
-    for x in [cx - k, cx + k] {
-        if (0..nx).contains(&x) && y0 <= y1 {
-            f(x as usize, y0 as usize, x as usize, y1 as usize);
-        }
-    }
-}
-
-/// Calls `f` for the cells of the block (x0, y0, x1, y1) that `skip` (given a
-/// block's corners) does not rule out, halving the block until it is ruled out or one cell.
-fn visit_cells(idx: &FloorIndex, skip: &impl Fn(P2, P2) -> bool, (x0, y0, x1, y1): (usize, usize, usize, usize), f: &mut impl FnMut(usize, usize)) {
-    let lo = idx.origin + P2::new(x0 as f64, y0 as f64) * idx.cell;
-    let hi = idx.origin + P2::new((x1 + 1) as f64, (y1 + 1) as f64) * idx.cell;
-    if skip(lo, hi) {
-        return;
-    }
-    if x0 == x1 && y0 == y1 {
-        f(x0, y0);
-    } else if x1 - x0 >= y1 - y0 {
-        let m = (x0 + x1) / 2;
-        visit_cells(idx, skip, (x0, y0, m, y1), f);
-        visit_cells(idx, skip, (m + 1, y0, x1, y1), f);
-    } else {
-        let m = (y0 + y1) / 2;
-        visit_cells(idx, skip, (x0, y0, x1, m), f);
-        visit_cells(idx, skip, (x0, m + 1, x1, y1), f);
-    }
-}
-
-/// Distance from `p` to the box `lo..hi` (0 inside).
-fn box_distance(p: P2, lo: P2, hi: P2) -> f64 {
-    (lo - p).sup(&(p - hi)).sup(&P2::zeros()).norm()
-}
-
-/// Whether the block `lo..hi` is wholly hidden seen from `view`.
-fn block_hidden(shadows: &Shadows, view: P2, lo: P2, hi: P2) -> bool {
-    if shadows.union.is_empty() {
-        return false;
-    }
-    let corners = [lo, P2::new(hi.x, lo.y), hi, P2::new(lo.x, hi.y)];
-    span(&corners, view).is_some_and(|(from, width)| shadows.hides_all(from, width))
-}
-
-/// The pseudo-angle interval (from, width) of a convex point set seen from `v`
-/// (none if it spans half a turn or more, e.g. when `v` is on it).
-fn span(points: &[P2], v: P2) -> Option<(f64, f64)> {
-    let base = pseudo(points[0] - v);
-    let (mut lo, mut hi) = (0.0f64, 0.0f64);
-    for &q in points {
-        if (q - v).norm_squared() < 1e-18 {
-            return None;
-        }
-        let mut rel = pseudo(q - v) - base;
-        if rel >= 2.0 {
-            rel -= TURN;
-        } else if rel < -2.0 {
-            rel += TURN;
-        }
-        lo = lo.min(rel);
-        hi = hi.max(rel);
-    }
-    if hi - lo >= 2.0 - 1e-9 {
-        return None;
-    }
-    let from = base + lo;
-    Some((if from < 0.0 { from + TURN } else { from }, hi - lo))
-}
-
-/// The directions (pseudo-angles from, width) in which footprint `f`, eroded by
-/// `erode`, hides what lies beyond `far`, seen from `v`; and its nearest distance.
-/// None when `v` is inside it or on its boundary, or nothing is left of it.
-fn extent(f: &Footprint, v: P2, erode: f64) -> Option<(f64, f64, f64, f64)> {
-    match f {
-        Footprint::Disc { centre, radius } => {
-            let r = radius - erode;
-            let d = (centre - v).norm();
-            if r <= 1e-9 || d <= r + 1e-9 {
-                return None;
-            }
-            let u = (centre - v) / d;
-            let (s, c) = (r / d, (1.0 - (r / d).powi(2)).sqrt());
-            let perp = P2::new(-u.y, u.x);
-            let (lo, hi) = (pseudo(u * c - perp * s), pseudo(u * c + perp * s));
-            Some((lo, (hi - lo).rem_euclid(TURN), d + r, d - r))
-        }
-        Footprint::Polygon(p) if p.len() >= 3 => {
-            let eroded;
-            let p: &[P2] = if erode > 0.0 {
-                eroded = erode_polygon(p, erode)?;
-                &eroded
-            } else {
-                p
-            };
-            let n = p.len();
-            let cross = |a: P2, b: P2| a.x * b.y - a.y * b.x;
-            let outside = (0..n).any(|i| cross(p[(i + 1) % n] - p[i], v - p[i]) < -1e-9 * (p[(i + 1) % n] - p[i]).norm());
-            if !outside {
-                return None;
-            }
-            let (from, width) = span(p, v)?;
-            let far = p.iter().map(|q| (q - v).norm_squared()).fold(0.0, f64::max).sqrt();
-            // A lower bound of the distance: to the bounding box.
-            let (lo, hi) = p.iter().fold((p[0], p[0]), |(a, b), q| (a.inf(q), b.sup(q)));
-            let near = box_distance(v, lo, hi);
-            Some((from, width, far, near))
-        }
-        Footprint::Polygon(_) => None,
-    }
-}
-
-/// A convex counter-clockwise polygon with every edge moved inwards by `e`, if no edge vanishes.
-fn erode_polygon(p: &[P2], e: f64) -> Option<Vec<P2>> {
-    let n = p.len();
-    let inward = |i: usize| {
-        let d = (p[(i + 1) % n] - p[i]).normalize();
-        P2::new(-d.y, d.x)
-    };
-    let out: Vec<P2> = (0..n)
-        .map(|i| {
-            let (a, b) = (inward((i + n - 1) % n), inward(i));
-            p[i] + (a + b) * (e / (1.0 + a.dot(&b)).max(1e-12))
-        })
-        .collect();
-    let keeps = (0..n).all(|i| (out[(i + 1) % n] - out[i]).dot(&(p[(i + 1) % n] - p[i])) > 1e-12);
-    keeps.then_some(out)
 }

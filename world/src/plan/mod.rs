@@ -7,11 +7,14 @@
 //! points and [`PlanOptions`] give a [`PlannedPath`] or a [`PlanError`].
 
 mod box_grid;
+mod bracket3d;
 mod floor_index;
 mod footprint;
+mod free_arcs;
 mod lazy2d;
 mod problem;
 mod rrt_star;
+mod scan;
 mod simplify;
 mod status;
 mod termination;
@@ -108,6 +111,9 @@ pub struct Solution {
     pub planning_ms: f64,
     /// The path is proven shortest.
     pub optimal: bool,
+    /// A length no valid path can be shorter than, better than the straight line
+    /// (the UAV's floor-prism bound, `bracket3d`), when one was found.
+    pub lower_bound_m: Option<f64>,
 }
 
 /// Extra clearance the 3D paths are shortened with (see `visibility3d`): half a
@@ -175,7 +181,16 @@ pub fn solve(world: &World, kind: RobotKind, from: Vector3<f64>, to: Vector3<f64
     };
     let straight = (problem.goal - problem.start).norm();
     optimal |= status.exact().is_some_and(|w| path_length(w) <= straight + 1e-9);
-    Ok(Solution { status, planner: used, planning_ms: started.elapsed().as_secs_f64() * 1e3, optimal })
+    // A bracket for a path not proven shortest, in a twentieth of the budget past it.
+    let lower_bound_m = match status.exact() {
+        Some(_) if !optimal && kind == RobotKind::Uav => {
+            let deadline = Instant::now() + options.budget / 20;
+            bracket3d::floor_prism_bound(world, robot, problem.start, problem.goal, options.clearance_m, deadline)
+        }
+        _ => None,
+    };
+    let planning_ms = started.elapsed().as_secs_f64() * 1e3;
+    Ok(Solution { status, planner: used, planning_ms, optimal, lower_bound_m })
 }
 
 /// Plans a collision-free path (see [`solve`] for the raw outcome).
@@ -188,7 +203,8 @@ pub fn plan_path(world: &World, kind: RobotKind, from: Vector3<f64>, to: Vector3
             if !world.path_valid(robot, &waypoints, options.clearance_m) {
                 return Err(PlanError::Unchecked { planner: solution.planner });
             }
-            let lower_bound_m = (robot.canonical(to) - robot.canonical(from)).norm();
+            let straight = (robot.canonical(to) - robot.canonical(from)).norm();
+            let lower_bound_m = solution.lower_bound_m.map_or(straight, |b| b.max(straight));
             let length_m = path_length(&waypoints);
             Ok(PlannedPath { length_m, waypoints, planner: solution.planner, planning_ms: solution.planning_ms, optimal: solution.optimal, lower_bound_m: if solution.optimal { length_m } else { lower_bound_m.min(length_m) } })
         }

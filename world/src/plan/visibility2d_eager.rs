@@ -325,6 +325,45 @@ mod tests {
         random_yard_with(seed, n, &o)
     }
 
+    /// A small yard whose boxes mostly touch or overlap one another (merged footprints).
+    fn clustered_yard(seed: u64, n: usize, roads: bool) -> Scenario {
+        let o = YardOptions {
+            size: Vector3::new(40.0, 40.0, 10.0),
+            road_spacing_m: if roads { 20.0 } else { 0.0 },
+            keep_out_m: 1.0,
+            ..YardOptions::clustered()
+        };
+        random_yard_with(seed, n, &o)
+    }
+
+    #[test]
+    fn clustered_yards_have_touching_and_overlapping_boxes() {
+        let s = clustered_yard(3, 40, false);
+        let boxes: Vec<_> = s.obstacles.iter().filter_map(|o| match o.shape {
+            crate::scenario::Shape::Box { min, max } => Some((min, max)),
+            _ => None,
+        }).collect();
+        let (mut touching, mut overlapping) = (0, 0);
+        for (i, a) in boxes.iter().enumerate() {
+            for b in &boxes[i + 1..] {
+                let gap = (0..2).map(|k| (b.0[k] - a.1[k]).max(a.0[k] - b.1[k])).fold(f64::NEG_INFINITY, f64::max);
+                if gap == 0.0 {
+                    touching += 1;
+                } else if gap < 0.0 {
+                    overlapping += 1;
+                }
+            }
+        }
+        assert!(touching >= 3 && overlapping >= 3, "{touching} touching, {overlapping} overlapping pairs");
+    }
+
+    #[test]
+    fn lazy_matches_eager_on_full_size_clustered_yards() {
+        for seed in 1..=2 {
+            compare(&random_yard_with(seed, 100, &YardOptions::clustered())).unwrap();
+        }
+    }
+
     /// Found by the property test: the cheaper of two edges into one state was blocked
     /// (in the arc before it), and an early "best g per state" rule had dropped the other.
     #[test]
@@ -344,6 +383,12 @@ mod tests {
         #[test]
         fn lazy_matches_eager_on_random_small_yards(seed in 0u64..100_000, n in 1usize..60, roads in any::<bool>()) {
             compare(&small_yard(seed, n, roads))?;
+        }
+
+        /// Touching and overlapping boxes, merged into one footprint by the lazy planner.
+        #[test]
+        fn lazy_matches_eager_on_clustered_small_yards(seed in 0u64..100_000, n in 1usize..60, roads in any::<bool>()) {
+            compare(&clustered_yard(seed, n, roads))?;
         }
     }
 
