@@ -1,7 +1,9 @@
 //! Where and when each vehicle boots: `--boot-offset NAME=DX,DY` moves a
 //! vehicle's start (and with it its EKF origin) off the scenario's, and
 //! [`BootTimes`] says when, after boot, its GPS gets a fix, its EKF sets the
-//! origin and its position estimate is good enough to arm.
+//! origin and its position estimate is good enough to arm. [`ParamSetting`] is
+//! `--param [VEHICLE.]NAME=VALUE`, a parameter set at boot (as ArduPilot SITL's
+//! defaults file); `Simulation::apply_params` applies it.
 
 use std::collections::HashSet;
 use std::str::FromStr;
@@ -76,6 +78,44 @@ pub fn apply_boot_offsets(scenario: &mut Scenario, offsets: &[BootOffset]) -> Re
     Ok(())
 }
 
+/// `--param [VEHICLE.]NAME=VALUE`: parameter NAME of VEHICLE (without it: of every
+/// vehicle that has one) set to VALUE at boot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamSetting {
+    pub text: String,
+    pub vehicle: Option<String>,
+    pub name: String,
+    pub value: f32,
+}
+
+/// A `--param` that cannot be applied: bad input, like a bad `--set`.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    #[error("--param {0}: expected [VEHICLE.]NAME=VALUE with a number, e.g. BATT_FS_LOW_ACT=2 or uav.BATT_LOW_MAH=1500")]
+    Syntax(String),
+    #[error("--param {text}: no vehicle `{vehicle}` (the scenario has {known})")]
+    UnknownVehicle { text: String, vehicle: String, known: String },
+    #[error("--param {text}: unknown parameter `{name}` ({whose} no such parameter)")]
+    Unknown { text: String, name: String, whose: String },
+}
+
+impl FromStr for ParamSetting {
+    type Err = ParamError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let bad = || ParamError::Syntax(s.to_string());
+        let (key, value) = s.split_once('=').ok_or_else(bad)?;
+        let value = value.trim().parse::<f32>().ok().filter(|v| v.is_finite()).ok_or_else(bad)?;
+        let (vehicle, name) = match key.trim().split_once('.') {
+            Some((v, n)) => (Some(v.trim().to_string()), n.trim()),
+            None => (None, key.trim()),
+        };
+        if name.is_empty() || vehicle.as_deref() == Some("") {
+            return Err(bad());
+        }
+        Ok(ParamSetting { text: s.to_string(), vehicle, name: name.to_string(), value })
+    }
+}
+
 /// Simulated seconds from boot to each step of the navigation start-up.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BootTimes {
@@ -126,6 +166,17 @@ mod tests {
         let start = s.vehicles[0].start;
         apply_boot_offsets(&mut s, &[o]).unwrap();
         assert_eq!(s.vehicles[0].start, start + Vector3::new(20.0, -1.5, 0.0));
+    }
+
+    #[test]
+    fn param_settings_parse_with_or_without_a_vehicle() {
+        let p: ParamSetting = "BATT_FS_LOW_ACT=2".parse().unwrap();
+        assert_eq!((p.vehicle, p.name.as_str(), p.value), (None, "BATT_FS_LOW_ACT", 2.0));
+        let p: ParamSetting = "uav.BATT_LOW_MAH = 1500".parse().unwrap();
+        assert_eq!((p.vehicle.as_deref(), p.name.as_str(), p.value), (Some("uav"), "BATT_LOW_MAH", 1500.0));
+        for bad in ["X", "X=", "X=y", "=1", ".X=1", "uav.=1", "X=nan"] {
+            assert!(matches!(bad.parse::<ParamSetting>(), Err(ParamError::Syntax(_))), "{bad}");
+        }
     }
 
     #[test]

@@ -8,6 +8,7 @@
 pub mod physics;
 pub mod autopilot;
 pub mod boot;
+pub mod faults;
 pub mod serve;
 pub mod sim;
 

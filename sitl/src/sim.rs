@@ -6,7 +6,8 @@ use std::collections::BTreeMap;
 use world::Scenario;
 
 use crate::autopilot::{Autopilot, PeerId, Transmit};
-use crate::boot::BootTimes;
+use crate::boot::{BootTimes, ParamError, ParamSetting};
+use crate::faults::{FaultRecord, FaultSchedule};
 use crate::physics::{PhysicsEvent, PhysicsOptions, World, STEP_US};
 use crate::serve::Inbound;
 
@@ -32,6 +33,10 @@ impl Default for SimOptions {
 pub struct Simulation {
     pub world: World,
     pub autopilots: Vec<Autopilot>,
+    /// The `--fault` timeline, applied as simulated time passes it.
+    faults: FaultSchedule,
+    /// Every fault that has started, with its end once it ended.
+    fault_records: Vec<FaultRecord>,
 }
 
 /// The run's summary, as `--summary FILE` writes it.
@@ -42,6 +47,8 @@ pub struct Summary {
     pub collisions: u32,
     pub valve_deg: f64,
     pub valve_turned: bool,
+    /// Each injected fault (by `--fault` or by parameter): kind, vehicle, start_s, end_s, value.
+    pub faults: Vec<FaultRecord>,
 }
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -51,6 +58,10 @@ pub struct VehicleSummary {
     pub crashed: bool,
     /// The scenario's ENU metres (not the vehicle's local frame).
     pub position: [f64; 3],
+    /// Speed at the end, m/s (a vehicle left safe holds still).
+    pub speed_m_s: f64,
+    /// Resting on the ground, a deck or (carried) below a UAV at the end.
+    pub in_contact: bool,
 }
 
 impl Simulation {
@@ -71,7 +82,64 @@ impl Simulation {
                 ap
             })
             .collect();
-        Simulation { world, autopilots }
+        Simulation { world, autopilots, faults: FaultSchedule::default(), fault_records: Vec::new() }
+    }
+
+    /// Injects the faults of `schedule` as simulated time reaches them.
+    pub fn set_faults(&mut self, schedule: FaultSchedule) {
+        self.faults = schedule;
+    }
+
+    /// `--param` settings, at boot: each sets its parameter on its vehicle, or on
+    /// every vehicle that has it. Nothing is applied if any is refused.
+    pub fn apply_params(&mut self, settings: &[ParamSetting]) -> Result<(), ParamError> {
+        let names = || self.autopilots.iter().map(|a| a.name.as_str()).collect::<Vec<_>>().join(", ");
+        let mut plan = Vec::new();
+        for s in settings {
+            let targets: Vec<usize> = match &s.vehicle {
+                Some(v) => match self.autopilots.iter().position(|a| a.name == *v) {
+                    Some(i) => vec![i],
+                    None => return Err(ParamError::UnknownVehicle { text: s.text.clone(), vehicle: v.clone(), known: names() }),
+                },
+                None => (0..self.autopilots.len()).filter(|&i| self.autopilots[i].params().find(&s.name).is_some()).collect(),
+            };
+            if targets.is_empty() || targets.iter().any(|&i| self.autopilots[i].params().find(&s.name).is_none()) {
+                let whose = s.vehicle.as_ref().map_or_else(|| "no vehicle has".to_string(), |v| format!("`{v}` has"));
+                return Err(ParamError::Unknown { text: s.text.clone(), name: s.name.clone(), whose });
+            }
+            plan.extend(targets.into_iter().map(|i| (i, s)));
+        }
+        let now = self.world.now_us;
+        for (i, s) in plan {
+            self.autopilots[i].set_param(&s.name, s.value, now);
+        }
+        self.collect_fault_events();
+        Ok(())
+    }
+
+    /// Whether vehicle `vehicle`'s link carries anything now (a link fault drops it).
+    pub fn link_up(&self, vehicle: usize) -> bool {
+        self.autopilots.get(vehicle).is_none_or(|a| a.link_up(self.world.now_us))
+    }
+
+    /// Faults that started or ended, into the records and the log.
+    fn collect_fault_events(&mut self) {
+        for ap in &mut self.autopilots {
+            while let Some(e) = ap.poll_fault_event() {
+                let at_s = e.at_us as f64 * 1e-6;
+                let value = e.value.map_or("-".to_string(), |v| v.to_string());
+                if e.started {
+                    tracing::info!(vehicle = %ap.name, kind = %e.kind, value, "fault starts at {at_s:.3} s");
+                    self.fault_records.push(FaultRecord { kind: e.kind.to_string(), vehicle: ap.name.clone(), start_s: at_s, end_s: None, value: e.value });
+                } else {
+                    tracing::info!(vehicle = %ap.name, kind = %e.kind, "fault ends at {at_s:.3} s");
+                    let open = self.fault_records.iter_mut().rev().find(|r| r.vehicle == ap.name && r.kind == e.kind.name() && r.end_s.is_none());
+                    if let Some(r) = open {
+                        r.end_s = Some(at_s);
+                    }
+                }
+            }
+        }
     }
 
     pub fn now_us(&self) -> u64 {
@@ -84,6 +152,7 @@ impl Simulation {
         if let Some(ap) = self.autopilots.get_mut(vehicle) {
             ap.handle_inbound(now, from, inbound, &mut self.world);
         }
+        self.collect_fault_events();
     }
 
     pub fn handle_new_peer(&mut self, vehicle: usize, peer: PeerId) {
@@ -96,6 +165,11 @@ impl Simulation {
     /// to the autopilots they concern.
     pub fn step(&mut self) {
         let now = self.world.now_us;
+        for c in self.faults.due(now) {
+            if let Some(ap) = self.autopilots.get_mut(c.vehicle) {
+                ap.set_param(c.name, c.value, now);
+            }
+        }
         for ap in &mut self.autopilots {
             ap.tick(now, &mut self.world);
         }
@@ -112,6 +186,7 @@ impl Simulation {
                 ap.handle_event(&e);
             }
         }
+        self.collect_fault_events();
     }
 
     /// Steps until simulated time reaches `until_us`.
@@ -133,8 +208,16 @@ impl Simulation {
             .iter()
             .enumerate()
             .map(|(i, v)| {
-                let p = self.world.kinematics(i).pos_m;
-                let s = VehicleSummary { energy: v.energy, distance_m: v.distance_m, crashed: v.crashed.is_some(), position: [p.x, p.y, p.z] };
+                let k = self.world.kinematics(i);
+                let p = k.pos_m;
+                let s = VehicleSummary {
+                    energy: v.energy,
+                    distance_m: v.distance_m,
+                    crashed: v.crashed.is_some(),
+                    position: [p.x, p.y, p.z],
+                    speed_m_s: k.vel_m_s.norm(),
+                    in_contact: k.in_contact,
+                };
                 (v.spec.name.clone(), s)
             })
             .collect();
@@ -144,6 +227,7 @@ impl Simulation {
             collisions: self.world.collisions,
             valve_deg: self.world.valve.angle_deg,
             valve_turned: self.world.valve.turned,
+            faults: self.fault_records.clone(),
         }
     }
 }

@@ -115,7 +115,7 @@ pub fn random_yard_with(seed: u64, obstacles: usize, o: &YardOptions) -> Scenari
             dx.hypot(dy) < clear
         });
         if inside && in_bounds && !near {
-            out.push(Obstacle { name: format!("o{}", out.len()), shape });
+            out.push(Obstacle { name: format!("o{}", out.len()), shape, hidden: false });
         }
     }
     Scenario {
@@ -214,6 +214,9 @@ impl Scenario {
         let _ = writeln!(t, "[origin]\nlat_deg = {}\nlon_deg = {}\nalt_m = {}\n", num(lat_deg), num(lon_deg), num(alt_m));
         for o in &self.obstacles {
             let _ = writeln!(t, "[[obstacle]]\nname = {}", quoted(&o.name));
+            if o.hidden {
+                let _ = writeln!(t, "hidden = true");
+            }
             match o.shape {
                 Shape::Box { min, max } => {
                     let _ = writeln!(t, "shape = \"box\"\nmin = {}\nmax = {}\n", vec3(min), vec3(max));
@@ -229,6 +232,7 @@ impl Scenario {
             let _ = writeln!(t, "[[vehicle]]\nname = {}\nkind = \"{}\"\nstart = {}", quoted(&v.name), v.kind, vec3(v.start));
             let _ = writeln!(t, "radius = {}\nmax_speed = {}\nmax_accel = {}", num(v.radius), num(v.max_speed_m_s), num(v.max_accel_m_s2));
             let _ = writeln!(t, "energy_per_m = {}\nmass = {}", num(v.energy_per_m), num(v.mass_kg));
+            let _ = writeln!(t, "battery_energy = {}\nsensing_range_m = {}", num(v.battery_energy), num(v.sensing_range_m));
             match v.kind {
                 VehicleKind::Multicopter => {
                     let _ = writeln!(t, "energy_per_m_carrying = {}", num(v.energy_per_m_carrying));

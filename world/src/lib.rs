@@ -15,6 +15,7 @@ pub mod lift;
 pub mod path_query;
 pub mod plan;
 pub mod scenario;
+pub mod scenario_faults;
 pub mod trajectory;
 
 pub use collision::{Robot, RobotKind, World};

@@ -48,6 +48,9 @@ impl Bounds {
 pub struct Obstacle {
     pub name: String,
     pub shape: Shape,
+    /// Marked `hidden = true`: in the world (the SITL collides with it) but not on the
+    /// maps the companions start from (see [`Scenario::known_map`]).
+    pub hidden: bool,
 }
 
 /// An obstacle's solid.
@@ -141,6 +144,11 @@ pub struct Vehicle {
     /// Mass used by the SITL's physics.
     pub mass_kg: f64,
     pub manipulation: Manipulation,
+    /// The battery's capacity in the scenario's energy units (as `energy_per_m` × metres):
+    /// the SITL's BATTERY_STATUS counts down from it.
+    pub battery_energy: f64,
+    /// How far the vehicle's obstacle sensor sees, metres (its companion uses it; 0 = blind).
+    pub sensing_range_m: f64,
 }
 
 /// Fixed costs and durations of the multicopter's manipulation primitives.
@@ -200,7 +208,13 @@ const VEHICLE_KEYS: &[&str] = &[
     "name", "kind", "start", "radius", "max_speed", "max_accel", "energy_per_m",
     "energy_per_m_carrying", "deck_height", "mass", "perch_cost", "release_cost", "grip_cost",
     "turn_cost", "perch_duration", "release_duration", "grip_duration", "turn_duration",
+    "battery_energy", "sensing_range_m",
 ];
+/// An obstacle's keys, for `--set obstacle.<name>.<key>=VALUE`.
+const OBSTACLE_KEYS: &[&str] = &["name", "shape", "min", "max", "from", "to", "radius", "hidden"];
+/// Defaults of the keys the fault scenarios added (documented in `world/scenarios/README.md`).
+pub const DEFAULT_BATTERY_ENERGY: f64 = 2000.0;
+pub const DEFAULT_SENSING_RANGE_M: f64 = 8.0;
 const TABLE_KEYS: &[(&str, &[&str])] = &[
     ("bounds", &["min", "max"]),
     ("valve", &["handle", "grip_point", "ugv_goal"]),
@@ -239,6 +253,7 @@ struct RawObstacle {
     from: Option<Spanned<[f64; 3]>>,
     to: Option<Spanned<[f64; 3]>>,
     radius: Option<Spanned<f64>>,
+    hidden: Option<Spanned<bool>>,
 }
 
 #[derive(Deserialize)]
@@ -270,6 +285,8 @@ struct RawVehicle {
     release_duration: Option<Spanned<f64>>,
     grip_duration: Option<Spanned<f64>>,
     turn_duration: Option<Spanned<f64>>,
+    battery_energy: Option<Spanned<f64>>,
+    sensing_range_m: Option<Spanned<f64>>,
 }
 
 fn v3(a: [f64; 3]) -> Vector3<f64> {
@@ -420,7 +437,8 @@ impl RawScenario {
             if !bounds.contains(lo) || !bounds.contains(hi) {
                 return Err(src.at(o.name.span(), format!("obstacle `{name}` reaches outside the bounds")));
             }
-            obstacles.push(Obstacle { name, shape });
+            let hidden = o.hidden.as_ref().is_some_and(|h| *h.get_ref());
+            obstacles.push(Obstacle { name, shape, hidden });
         }
 
         let free = |p: Vector3<f64>, clearance: f64, span: std::ops::Range<usize>, what: &str| -> Result<(), ScenarioError> {
@@ -492,11 +510,17 @@ impl RawScenario {
                 grip_duration_s: non_negative(v.grip_duration, "grip_duration", 10.0)?,
                 turn_duration_s: non_negative(v.turn_duration, "turn_duration", 15.0)?,
             };
+            let battery_energy = match &v.battery_energy {
+                Some(b) => positive(b, "battery_energy")?,
+                None => DEFAULT_BATTERY_ENERGY,
+            };
+            let sensing_range_m = non_negative(v.sensing_range_m, "sensing_range_m", DEFAULT_SENSING_RANGE_M)?;
             let start = v3(*v.start.get_ref());
             free(start, radius, v.start.span(), &format!("vehicle `{name}`: start"))?;
             vehicles.push(Vehicle {
                 name, kind, start, radius, max_speed_m_s, max_accel_m_s2, energy_per_m,
-                energy_per_m_carrying, deck_height_m, mass_kg, manipulation,
+                energy_per_m_carrying, deck_height_m, mass_kg, manipulation, battery_energy,
+                sensing_range_m,
             });
         }
         if vehicles.is_empty() {
@@ -551,6 +575,18 @@ fn apply_overrides(text: &str, file: &str, overrides: &[Override]) -> Result<Str
                 }
                 doc[table][key] = toml_edit::Item::Value(value);
             }
+            Some("obstacle") => {
+                let Some((name, field)) = key.rsplit_once('.') else {
+                    return Err(bad(format!("expected obstacle.<name>.<key> (keys: {})", OBSTACLE_KEYS.join(", "))));
+                };
+                if !OBSTACLE_KEYS.contains(&field) {
+                    return Err(bad(format!("an obstacle has no key `{field}` (keys: {})", OBSTACLE_KEYS.join(", "))));
+                }
+                let tables = doc.get_mut("obstacle").and_then(|i| i.as_array_of_tables_mut());
+                let found = tables.and_then(|ts| ts.iter_mut().find(|t| t.get("name").and_then(|n| n.as_str()) == Some(name)));
+                let Some(t) = found else { return Err(bad(format!("no obstacle is called `{name}`"))) };
+                t[field] = toml_edit::Item::Value(value);
+            }
             Some(vehicle) => {
                 if !VEHICLE_KEYS.contains(&key) {
                     return Err(bad(format!("a vehicle has no key `{key}` (keys: {})", VEHICLE_KEYS.join(", "))));
@@ -569,7 +605,7 @@ fn apply_overrides(text: &str, file: &str, overrides: &[Override]) -> Result<Str
 
 fn known_keys() -> String {
     let tables: Vec<String> = TABLE_KEYS.iter().map(|(t, k)| format!("{t}.{{{}}}", k.join(","))).collect();
-    format!("tables: name, {}", tables.join(", "))
+    format!("tables: name, {}, obstacle.<name>.{{{}}}", tables.join(", "), OBSTACLE_KEYS.join(","))
 }
 
 #[cfg(test)]

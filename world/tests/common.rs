@@ -33,7 +33,7 @@ pub fn field(bounds: Bounds, obstacles: Vec<Obstacle>) -> Field {
 }
 
 pub fn boxed(name: &str, min: [f64; 3], max: [f64; 3]) -> Obstacle {
-    Obstacle { name: name.into(), shape: Shape::Box { min: Vector3::from(min), max: Vector3::from(max) } }
+    Obstacle { name: name.into(), shape: Shape::Box { min: Vector3::from(min), max: Vector3::from(max) }, hidden: false }
 }
 
 /// A 20 × 20 × 6 m field of 4–10 ground-standing boxes, some low enough to fly over.
@@ -68,12 +68,12 @@ pub fn random_pipe_field(seed: u64) -> Field {
         let (centre, heading) = (Vector3::new(rng.random_range(6.0..14.0), rng.random_range(6.0..14.0), rng.random_range(0.5..2.5)), rng.random_range(0.0..std::f64::consts::PI));
         let half = Vector3::new(heading.cos(), heading.sin(), 0.0) * rng.random_range(2.0..5.0);
         let radius = rng.random_range(0.15..0.5);
-        obstacles.push(Obstacle { name: format!("pipe{i}"), shape: Shape::Cylinder { from: centre - half, to: centre + half, radius } });
+        obstacles.push(Obstacle { name: format!("pipe{i}"), shape: Shape::Cylinder { from: centre - half, to: centre + half, radius }, hidden: false });
     }
     if rng.random_bool(0.5) {
         let (x, y) = (rng.random_range(3.0..17.0), rng.random_range(3.0..17.0));
         let top = rng.random_range(1.0..4.0);
-        obstacles.push(Obstacle { name: "tank".into(), shape: Shape::Cylinder { from: Vector3::new(x, y, 0.0), to: Vector3::new(x, y, top), radius: rng.random_range(0.5..1.5) } });
+        obstacles.push(Obstacle { name: "tank".into(), shape: Shape::Cylinder { from: Vector3::new(x, y, 0.0), to: Vector3::new(x, y, top), radius: rng.random_range(0.5..1.5) }, hidden: false });
     }
     field(bounds, obstacles)
 }

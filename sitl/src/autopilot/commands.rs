@@ -253,6 +253,10 @@ impl Autopilot {
             return self.refuse(MAV_RESULT_FAILED, "Gripper: not enabled (GRIP_ENABLE=0)");
         }
         if action == 1.0 {
+            // SIM_GRIP_FAIL: the gripper does not close.
+            if self.fault_params.grip_fail {
+                return self.refuse(MAV_RESULT_FAILED, "Gripper: failed to grab");
+            }
             match world.grab(self.index) {
                 Ok(GripTarget::Ugv(u)) => {
                     let name = world.vehicles[u].spec.name.clone();

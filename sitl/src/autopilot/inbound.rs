@@ -35,6 +35,9 @@ impl Autopilot {
     pub fn handle_inbound(&mut self, now_us: u64, from: PeerId, inbound: Inbound, world: &mut World) {
         let (Inbound::UnknownCommand { header, .. } | Inbound::Message { header, .. }) = &inbound;
         self.heard.insert((header.system_id as u8, header.component_id));
+        if let Inbound::Message { msg: MavMessage::HEARTBEAT(_), .. } = &inbound {
+            self.heard_heartbeat(header.system_id as u8, now_us);
+        }
         match inbound {
             Inbound::UnknownCommand { header, command, target_system, target_component } => {
                 if self.addressed_to_us(Some(target_system), Some(target_component)) {
@@ -207,9 +210,21 @@ impl Autopilot {
         self.send(to, msg);
     }
 
+    /// Sets a parameter as PARAM_SET would (the `--param` options and the fault
+    /// schedule use it), with its side effects; false for an unknown name or a
+    /// non-finite value.
+    pub fn set_param(&mut self, name: &str, value: f32, now_us: u64) -> bool {
+        if self.params.set(name, value).is_none() {
+            return false;
+        }
+        self.param_changed(name, now_us);
+        true
+    }
+
     /// Applies a parameter's side effects after a PARAM_SET.
     fn param_changed(&mut self, name: &str, now_us: u64) {
         self.tuning = self.params.tuning(self.kind);
+        self.fault_param_changed(name, now_us);
         for g in [1u8, 2, 3, 6, 10, 11, 12] {
             if streams::group_param(g) == Some(name) {
                 let hz = self.params.value(name).unwrap_or(0.0) as f64;

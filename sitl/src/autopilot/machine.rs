@@ -14,10 +14,11 @@ use world::{Vehicle, VehicleKind};
 
 use super::auto_state::AutoState;
 use super::ekf::Ekf;
+use super::fault_state::FailsafeState;
 use super::guided::GuidedTarget;
 use super::mission::Missions;
 use super::modes::{self, Behaviour};
-use super::params::{ParamTable, Tuning};
+use super::params::{FaultParams, ParamTable, Tuning};
 use super::streams::{self, Streams};
 use super::telemetry::{self, VehicleStatus};
 use super::transmit::{Destination, Outgoing, Transmit};
@@ -54,6 +55,9 @@ pub struct Autopilot {
     pub home_m: Vector3<f64>,
     pub(super) params: ParamTable,
     pub(super) tuning: Tuning,
+    /// The failsafe and fault parameters (cached like `tuning`) and their state.
+    pub(super) fault_params: FaultParams,
+    pub(super) failsafes: FailsafeState,
     pub(super) streams: Streams,
     pub(super) guided: GuidedTarget,
     pub(super) hold_m: Vector3<f64>,
@@ -63,7 +67,7 @@ pub struct Autopilot {
     pub(super) landed_since_us: Option<u64>,
     pub(super) kin: Kinematics,
     gripper_code: f32,
-    energy: f64,
+    pub(super) energy: f64,
     pub(super) rng: ChaCha8Rng,
     /// GPS fix, EKF origin (the local frame's zero, where it booted), estimate.
     pub(super) ekf: Ekf,
@@ -88,6 +92,7 @@ impl Autopilot {
         let sysid = (index + 1).min(255) as u8;
         let params = ParamTable::for_vehicle(spec, sysid);
         let tuning = params.tuning(spec.kind);
+        let fault_params = params.fault_params();
         let kin = world.kinematics(index);
         let mut ap = Autopilot {
             index,
@@ -101,6 +106,8 @@ impl Autopilot {
             home_m: spec.start,
             params,
             tuning,
+            fault_params,
+            failsafes: FailsafeState::new(spec.battery_energy),
             streams: Streams::with_rate(default_stream_hz),
             guided: GuidedTarget::Hold { pos_m: spec.start, yaw_rad: None },
             hold_m: spec.start,
@@ -180,6 +187,9 @@ impl Autopilot {
             landed_state: self.landed_state,
             prearm_ok: self.prearm_failure().is_none(),
             gps_fix: self.ekf.has_fix(),
+            failsafe: self.failsafe_on(),
+            motors_ok: self.fault_params.drive_scale >= 1.0 || self.kind != VehicleKind::Ugv,
+            battery: self.battery_report(),
         }
     }
 
@@ -187,6 +197,9 @@ impl Autopilot {
     pub fn prearm_failure(&self) -> Option<&'static str> {
         if self.crashed {
             return Some("PreArm: Vehicle crashed");
+        }
+        if self.ekf.gps_lost() && self.ekf.had_fix() {
+            return Some("PreArm: GPS 1: Bad fix");
         }
         if !self.ekf.position_ok() {
             return Some("Arm: Need Position Estimate");
@@ -244,6 +257,7 @@ impl Autopilot {
         let demand = self.demand();
         world.set_demand(self.index, demand);
         self.update_ekf(now_us, world);
+        self.failsafe_tick(now_us, world);
         self.emit_due(now_us, world);
     }
 
@@ -386,6 +400,10 @@ impl Autopilot {
         if mode == self.mode {
             return Ok(());
         }
+        // As ArduPilot: armed, a position mode needs a position estimate.
+        if self.armed && self.ekf.stopped_aiding() && modes::requires_position(self.kind, mode) {
+            return Err(format!("Mode change to {} failed: requires position", modes::name(self.kind, mode)));
+        }
         self.auto_on_mode_change(mode)?;
         let p = self.kin.pos_m;
         self.mode = mode;
@@ -481,7 +499,7 @@ impl Autopilot {
             id::SYSTEM_TIME => telemetry::system_time(now_us),
             id::ATTITUDE => telemetry::attitude(k, now_us),
             id::VFR_HUD => telemetry::vfr_hud(k, world),
-            id::BATTERY_STATUS => telemetry::battery(self.energy),
+            id::BATTERY_STATUS => telemetry::battery(&self.battery_report()),
             id::EXTENDED_SYS_STATE => telemetry::extended_sys_state(&self.status()),
             id::AUTOPILOT_VERSION => telemetry::autopilot_version(self.sysid),
             _ => return self.navigation_message(msg, now_us, world),

@@ -11,8 +11,11 @@
 
 mod auto;
 mod auto_state;
+pub mod battery;
 mod commands;
 pub mod ekf;
+mod failsafe;
+mod fault_state;
 pub mod guided;
 mod inbound;
 mod machine;

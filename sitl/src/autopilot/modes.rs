@@ -138,3 +138,15 @@ pub fn name(kind: VehicleKind, mode: u32) -> &'static str {
         _ => "UNKNOWN",
     }
 }
+
+/// Whether a mode needs a position estimate (Copter's requires_GPS, Rover's
+/// requires_position): armed, it cannot be entered without one, and the EKF
+/// failsafe acts in it.
+pub fn requires_position(kind: VehicleKind, mode: u32) -> bool {
+    match kind {
+        VehicleKind::Multicopter => {
+            matches!(mode, copter::AUTO | copter::GUIDED | copter::LOITER | copter::RTL | copter::POSHOLD | copter::BRAKE)
+        }
+        VehicleKind::Ugv => matches!(mode, rover::GUIDED | rover::LOITER | rover::RTL | rover::SMART_RTL | rover::AUTO),
+    }
+}

@@ -6,14 +6,14 @@ use nalgebra::Vector3;
 use rand::RngExt;
 use world::frame::LocalFrame;
 
-use super::ekf::{Ekf, EkfEvent};
+use super::ekf::{Ekf, EkfEvent, GpsReport};
 use super::guided::Reference;
 use super::machine::Autopilot;
 use super::streams::id;
-use super::telemetry;
+use super::telemetry::{self, GpsFix};
 use super::transmit::Destination;
 use crate::boot::BootTimes;
-use crate::physics::World;
+use crate::physics::{Kinematics, World};
 
 impl Autopilot {
     /// The vehicle's local NED frame, placed in the scenario.
@@ -38,7 +38,7 @@ impl Autopilot {
     /// The start-up's steps that are due at `now_us`, and HOME_POSITION when arming moves home.
     pub(super) fn update_ekf(&mut self, now_us: u64, world: &World) {
         let info = MavSeverity::MAV_SEVERITY_INFO;
-        for event in self.ekf.update(now_us, self.armed) {
+        for event in self.ekf.update(now_us, self.armed, self.kin.pos_m) {
             match event {
                 EkfEvent::OriginSet => {
                     self.say(info, "EKF3 IMU0 origin set");
@@ -46,6 +46,7 @@ impl Autopilot {
                 }
                 EkfEvent::RepeatOrigin => self.announce_origin(now_us, world),
                 EkfEvent::UsingGps => self.say(info, "EKF3 IMU0 is using GPS"),
+                EkfEvent::StoppedAiding => self.say(info, "EKF3 IMU0 stopped aiding"),
                 EkfEvent::Armed => {
                     let home = telemetry::home_position(world, &self.ekf.frame(), self.home_m, now_us);
                     self.send(Destination::All, home);
@@ -62,14 +63,33 @@ impl Autopilot {
         }
     }
 
+    /// What the estimate says of the vehicle: where it is, or, once it has
+    /// stopped aiding, the last horizontal position it knew, at rest (the height
+    /// still follows, as a barometer keeps it).
+    pub(super) fn estimate(&self) -> Kinematics {
+        let k = self.kin;
+        match self.ekf.frozen() {
+            Some(p) => Kinematics { pos_m: Vector3::new(p.x, p.y, k.pos_m.z), vel_m_s: Vector3::new(0.0, 0.0, k.vel_m_s.z), ..k },
+            None => k,
+        }
+    }
+
     /// The messages that depend on the navigation state; None while they do not exist yet.
     pub(super) fn navigation_message(&mut self, msg: u32, now_us: u64, world: &World) -> Option<MavMessage> {
-        let (k, frame, fix) = (&self.kin, &self.ekf.frame(), self.ekf.has_fix());
+        let est = self.estimate();
+        let (k, frame, fix) = (&est, &self.ekf.frame(), self.ekf.had_fix());
         let origin = self.ekf.origin_set();
         Some(match msg {
             id::GPS_RAW_INT => {
                 let noise = Vector3::new(self.rng.random_range(-0.02..0.02), self.rng.random_range(-0.02..0.02), self.rng.random_range(-0.03..0.03));
-                telemetry::gps_raw(k, world, noise, fix, now_us)
+                match self.ekf.gps_report(now_us) {
+                    GpsReport::NoFix => telemetry::gps_raw(&self.kin, world, noise, GpsFix::NoFix, now_us),
+                    GpsReport::Fix => telemetry::gps_raw(&self.kin, world, noise, GpsFix::Fix3d, now_us),
+                    GpsReport::Stale { pos_m, vel_m_s } => {
+                        telemetry::gps_raw(&Kinematics { pos_m, vel_m_s, ..self.kin }, world, Vector3::zeros(), GpsFix::Fix3d, now_us)
+                    }
+                    GpsReport::NoGps => telemetry::gps_raw(&self.kin, world, noise, GpsFix::NoGps, now_us),
+                }
             }
             id::GLOBAL_POSITION_INT => telemetry::global_position(k, world, self.home_m, fix, now_us),
             id::LOCAL_POSITION_NED if origin => telemetry::local_position(k, frame, now_us),

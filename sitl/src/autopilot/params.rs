@@ -29,6 +29,33 @@ pub struct Tuning {
     pub gripper_enabled: bool,
 }
 
+/// The failsafe and fault-injection parameters, read on every step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultParams {
+    pub batt_capacity_mah: f64,
+    pub batt_low_volt: f64,
+    pub batt_crt_volt: f64,
+    pub batt_low_mah: f64,
+    pub batt_crt_mah: f64,
+    pub batt_low_timer_s: f64,
+    pub batt_fs_low_act: i32,
+    pub batt_fs_crt_act: i32,
+    pub fs_ekf_action: i32,
+    pub fs_ekf_thresh: f64,
+    pub fs_gcs_enable: i32,
+    pub fs_gcs_timeout_s: f64,
+    pub gcs_sysid: u8,
+    pub fs_options: u32,
+    /// Rover: FS_ACTION and FS_TIMEOUT (the GCS failsafe's action and its delay).
+    pub fs_action: i32,
+    pub fs_timeout_s: f64,
+    pub gps_enabled: bool,
+    pub batt_drain: f64,
+    pub grip_fail: bool,
+    /// The drive's output scale: SIM_ENGINE_MUL when SIM_ENGINE_FAIL has bit 0 (the drive), else 1.
+    pub drive_scale: f64,
+}
+
 #[derive(Debug, Clone)]
 pub struct ParamTable {
     params: Vec<Param>,
@@ -48,6 +75,16 @@ impl ParamTable {
             ("BATT_CAPACITY", 5000.0, I32),
             ("BATT_MONITOR", 4.0, I8),
             ("FS_GCS_ENABLE", 0.0, I8),
+            ("FS_GCS_TIMEOUT", 5.0, F32),
+            ("FS_EKF_ACTION", 1.0, I8),
+            ("FS_EKF_THRESH", 0.8, F32),
+            ("BATT_LOW_VOLT", if spec.kind == VehicleKind::Multicopter { 10.5 } else { 0.0 }, F32),
+            ("BATT_CRT_VOLT", 0.0, F32),
+            ("BATT_LOW_MAH", 0.0, F32),
+            ("BATT_CRT_MAH", 0.0, F32),
+            ("BATT_LOW_TIMER", 10.0, I8),
+            ("BATT_FS_LOW_ACT", 0.0, I8),
+            ("BATT_FS_CRT_ACT", 0.0, I8),
             ("GUID_TIMEOUT", 3.0, F32),
             ("SR0_RAW_SENS", 0.0, I16),
             ("SR0_EXT_STAT", 0.0, I16),
@@ -57,6 +94,10 @@ impl ParamTable {
             ("SR0_EXTRA2", 0.0, I16),
             ("SR0_EXTRA3", 0.0, I16),
             ("SIM_SPEEDUP", 1.0, F32),
+            ("SIM_GPS1_ENABLE", 1.0, I8),
+            // Ours (ArduPilot's SITL has no such parameters): see sitl/README.md.
+            ("SIM_BATT_DRAIN", 1.0, F32),
+            ("SIM_LINK_DROP", 0.0, F32),
         ];
         match spec.kind {
             VehicleKind::Multicopter => p.extend([
@@ -73,6 +114,8 @@ impl ParamTable {
                 ("RTL_ALT", 500.0, I32),
                 ("ANGLE_MAX", 3000.0, I16),
                 ("FS_THR_ENABLE", 0.0, I8),
+                ("FS_OPTIONS", 16.0, I32),
+                ("SIM_GRIP_FAIL", 0.0, I8),
             ]),
             VehicleKind::Ugv => p.extend([
                 ("FRAME_CLASS", 1.0, I8),
@@ -80,6 +123,11 @@ impl ParamTable {
                 ("CRUISE_SPEED", spec.max_speed_m_s as f32, F32),
                 ("WP_RADIUS", 0.2, F32),
                 ("ATC_ACCEL_MAX", spec.max_accel_m_s2 as f32, F32),
+                ("FS_ACTION", 2.0, I8),
+                ("FS_TIMEOUT", 1.5, F32),
+                ("FS_OPTIONS", 0.0, I32),
+                ("SIM_ENGINE_MUL", 0.0, F32),
+                ("SIM_ENGINE_FAIL", 0.0, I32),
             ]),
         }
         ParamTable { params: p.into_iter().map(|(name, value, kind)| Param { name, value, kind }).collect() }
@@ -116,6 +164,34 @@ impl ParamTable {
         let p = &mut self.params[i];
         p.value = if p.kind == F32 { value } else { value.round() };
         Some(i)
+    }
+
+    pub fn fault_params(&self) -> FaultParams {
+        let v = |n: &str, d: f32| self.value(n).unwrap_or(d) as f64;
+        let i = |n: &str, d: f32| v(n, d) as i32;
+        let engine_fail = i("SIM_ENGINE_FAIL", 0.0);
+        FaultParams {
+            batt_capacity_mah: v("BATT_CAPACITY", 5000.0).max(1.0),
+            batt_low_volt: v("BATT_LOW_VOLT", 0.0),
+            batt_crt_volt: v("BATT_CRT_VOLT", 0.0),
+            batt_low_mah: v("BATT_LOW_MAH", 0.0),
+            batt_crt_mah: v("BATT_CRT_MAH", 0.0),
+            batt_low_timer_s: v("BATT_LOW_TIMER", 10.0),
+            batt_fs_low_act: i("BATT_FS_LOW_ACT", 0.0),
+            batt_fs_crt_act: i("BATT_FS_CRT_ACT", 0.0),
+            fs_ekf_action: i("FS_EKF_ACTION", 1.0),
+            fs_ekf_thresh: v("FS_EKF_THRESH", 0.8),
+            fs_gcs_enable: i("FS_GCS_ENABLE", 0.0),
+            fs_gcs_timeout_s: v("FS_GCS_TIMEOUT", 5.0).max(0.0),
+            gcs_sysid: v("MAV_GCS_SYSID", 255.0).clamp(0.0, 255.0) as u8,
+            fs_options: v("FS_OPTIONS", 0.0).max(0.0) as u32,
+            fs_action: i("FS_ACTION", 2.0),
+            fs_timeout_s: v("FS_TIMEOUT", 1.5).max(0.0),
+            gps_enabled: v("SIM_GPS1_ENABLE", 1.0) != 0.0,
+            batt_drain: v("SIM_BATT_DRAIN", 1.0).max(0.0),
+            grip_fail: v("SIM_GRIP_FAIL", 0.0) != 0.0,
+            drive_scale: if engine_fail & 1 != 0 { v("SIM_ENGINE_MUL", 0.0).clamp(0.0, 1.0) } else { 1.0 },
+        }
     }
 
     pub fn tuning(&self, kind: VehicleKind) -> Tuning {

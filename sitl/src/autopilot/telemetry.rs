@@ -9,6 +9,7 @@ use nalgebra::Vector3;
 use world::frame::{self, LocalFrame};
 use world::VehicleKind;
 
+use super::battery::BatteryReport;
 use super::guided::GuidedTarget;
 use super::modes;
 use crate::physics::{Kinematics, World};
@@ -33,6 +34,21 @@ pub struct VehicleStatus {
     pub prearm_ok: bool,
     /// Whether the GPS has a fix (SYS_STATUS's GPS health bit).
     pub gps_fix: bool,
+    /// A failsafe is on (ArduPilot then reports MAV_STATE_CRITICAL).
+    pub failsafe: bool,
+    /// Whether the motors (the drive) work: SYS_STATUS's MOTOR_OUTPUTS health bit.
+    pub motors_ok: bool,
+    pub battery: BatteryReport,
+}
+
+/// What the GPS receiver has, for GPS_RAW_INT.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GpsFix {
+    /// Searching: NO_FIX, no position.
+    NoFix,
+    Fix3d,
+    /// No receiver (lost): fix type 0, no satellites.
+    NoGps,
 }
 
 impl VehicleStatus {
@@ -66,7 +82,7 @@ pub fn heartbeat(status: &VehicleStatus) -> MavMessage {
     if status.armed {
         base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
     }
-    let system_status = if status.crashed {
+    let system_status = if status.crashed || status.failsafe {
         MavState::MAV_STATE_CRITICAL
     } else if status.armed && (kind == VehicleKind::Ugv || !status.landed()) {
         MavState::MAV_STATE_ACTIVE
@@ -105,6 +121,12 @@ pub fn sys_status(status: &VehicleStatus) -> MavMessage {
     if !status.gps_fix {
         health.remove(S::MAV_SYS_STATUS_SENSOR_GPS);
     }
+    if !status.motors_ok {
+        health.remove(S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS);
+    }
+    if status.battery.charge_state != MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK {
+        health.remove(S::MAV_SYS_STATUS_SENSOR_BATTERY);
+    }
     if status.prearm_ok {
         health |= S::MAV_SYS_STATUS_PREARM_CHECK;
     }
@@ -113,9 +135,9 @@ pub fn sys_status(status: &VehicleStatus) -> MavMessage {
         onboard_control_sensors_enabled: present | S::MAV_SYS_STATUS_PREARM_CHECK,
         onboard_control_sensors_health: health,
         load: 100,
-        voltage_battery: 12_600,
-        current_battery: -1,
-        battery_remaining: -1,
+        voltage_battery: status.battery.voltage_mv,
+        current_battery: status.battery.current_ca,
+        battery_remaining: status.battery.remaining_pct,
         ..Default::default()
     })
 }
@@ -202,14 +224,14 @@ pub fn global_position(k: &Kinematics, world: &World, home_m: Vector3<f64>, fix:
 }
 
 /// GPS_RAW_INT with a little seeded receiver noise on the position; before
-/// the fix NO_FIX with no position.
-pub fn gps_raw(k: &Kinematics, world: &World, noise_m: Vector3<f64>, fix: bool, now_us: u64) -> MavMessage {
-    if !fix {
+/// the fix NO_FIX with no position, without a receiver NO_GPS.
+pub fn gps_raw(k: &Kinematics, world: &World, noise_m: Vector3<f64>, fix: GpsFix, now_us: u64) -> MavMessage {
+    if fix != GpsFix::Fix3d {
         return MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
             time_usec: now_us,
             eph: u16::MAX,
             epv: u16::MAX,
-            fix_type: GpsFixType::GPS_FIX_TYPE_NO_FIX,
+            fix_type: if fix == GpsFix::NoGps { GpsFixType::GPS_FIX_TYPE_NO_GPS } else { GpsFixType::GPS_FIX_TYPE_NO_FIX },
             ..Default::default()
         });
     }
@@ -256,20 +278,24 @@ pub fn extended_sys_state(status: &VehicleStatus) -> MavMessage {
     })
 }
 
-pub fn battery(energy: f64) -> MavMessage {
+/// BATTERY_STATUS: the monitor's figures; `energy_consumed` is the energy the
+/// battery has given, as a power monitor measures it (the energy model's energy,
+/// times SIM_BATT_DRAIN while that is set).
+pub fn battery(b: &BatteryReport) -> MavMessage {
     let mut voltages = [u16::MAX; 10];
-    voltages[0] = 12_600;
+    voltages[0] = b.voltage_mv;
     MavMessage::BATTERY_STATUS(BATTERY_STATUS_DATA {
-        current_consumed: -1,
+        current_consumed: b.consumed_mah,
         // hJ, the contract: the scenario's energy units, rounded.
-        energy_consumed: energy.round().clamp(i32::MIN as f64, i32::MAX as f64) as i32,
+        energy_consumed: b.drawn.round().clamp(i32::MIN as f64, i32::MAX as f64) as i32,
         temperature: i16::MAX,
         voltages,
-        current_battery: -1,
+        current_battery: b.current_ca,
         id: 0,
         battery_function: MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
         mavtype: MavBatteryType::MAV_BATTERY_TYPE_LIPO,
-        battery_remaining: -1,
+        battery_remaining: b.remaining_pct,
+        charge_state: b.charge_state,
         ..Default::default()
     })
 }

@@ -66,6 +66,8 @@ pub struct VehicleSim {
     pub carried_by: Option<usize>,
     /// Horizontal offset of a perched UAV from the UGV's centre.
     perch_offset_m: Vector3<f64>,
+    /// UGV: the drive's output scale, 1 working, 0 dead (SIM_ENGINE_MUL on a failed drive).
+    pub drive_scale: f64,
 }
 
 /// Snapshot of a body for telemetry (ENU; attitude of the FLU body).
@@ -135,6 +137,7 @@ impl World {
                     gripper: Gripper::Open,
                     carried_by: None,
                     perch_offset_m: Vector3::zeros(),
+                    drive_scale: 1.0,
                 }
             })
             .collect();
@@ -145,6 +148,13 @@ impl World {
     pub fn set_demand(&mut self, vehicle: usize, demand: Demand) {
         if let Some(v) = self.vehicles.get_mut(vehicle) {
             v.demand = demand;
+        }
+    }
+
+    /// A UGV's drive output scale (1 = working, 0 = dead: it brakes and stays).
+    pub fn set_drive_scale(&mut self, vehicle: usize, scale: f64) {
+        if let Some(v) = self.vehicles.get_mut(vehicle) {
+            v.drive_scale = if scale.is_finite() { scale.clamp(0.0, 1.0) } else { 1.0 };
         }
     }
 
@@ -161,7 +171,7 @@ impl World {
             let v = &mut self.vehicles[i];
             let demand = if v.crashed.is_some() { Demand::idle() } else { v.demand };
             if let (Body::Ugv(u), None) = (&mut v.body, v.carried_by) {
-                u.step(STEP_S, &demand);
+                u.step(STEP_S, &demand, v.drive_scale);
             }
         }
         for i in 0..self.vehicles.len() {

@@ -44,7 +44,9 @@ impl Ugv {
         }
     }
 
-    pub fn step(&mut self, dt_s: f64, demand: &Demand) {
+    /// One step towards `demand`, the drive giving `drive_scale` (0..1) of its
+    /// speed and turn rate: a dead drive (0) brakes to a stop and stays.
+    pub fn step(&mut self, dt_s: f64, demand: &Demand, drive_scale: f64) {
         let (v_des, yaw) = match demand.motion {
             Motion::Position { pos_m, yaw } => {
                 let e = pos_m - self.pos_m;
@@ -62,7 +64,8 @@ impl Ugv {
                 (Vector3::zeros(), YawDemand::Hold)
             }
         };
-        let v_des = if v_des.norm() > demand.speed_limit_m_s { v_des * (demand.speed_limit_m_s / v_des.norm()) } else { v_des };
+        let limit = demand.speed_limit_m_s * drive_scale;
+        let v_des = if v_des.norm() > limit { v_des * (limit / v_des.norm()) } else { v_des };
         let dv = v_des - self.vel_m_s;
         let max_dv = self.params.max_accel_m_s2 * dt_s;
         self.vel_m_s += if dv.norm() > max_dv { dv * (max_dv / dv.norm()) } else { dv };
@@ -79,7 +82,8 @@ impl Ugv {
             }
             YawDemand::Hold => self.yaw_pid.update(wrap_pi(self.yaw_target_rad - self.yaw_rad), 0.0, dt_s),
         };
-        let rate = rate.clamp(-self.params.max_yaw_rate_rad_s, self.params.max_yaw_rate_rad_s);
+        let max_rate = self.params.max_yaw_rate_rad_s * drive_scale;
+        let rate = rate.clamp(-max_rate, max_rate);
         self.yaw_rate_rad_s = rate;
         self.yaw_rad = wrap_pi(self.yaw_rad + rate * dt_s);
     }
@@ -111,10 +115,30 @@ mod tests {
         };
         let mut max_yaw: f64 = 0.0;
         for _ in 0..(400 * 15) {
-            u.step(0.0025, &d);
+            u.step(0.0025, &d, 1.0);
             max_yaw = max_yaw.max(u.yaw_rad.abs());
         }
         assert!((u.pos_m - Vector3::new(0.0, 5.0, 0.0)).norm() < 0.05, "{:?}", u.pos_m);
         assert!(max_yaw < 1e-9, "a holonomic base strafes without turning");
+    }
+
+    #[test]
+    fn a_dead_drive_brakes_to_a_stop_and_stays() {
+        let params = UgvParams { max_accel_m_s2: 1.0, max_yaw_rate_rad_s: 1.0 };
+        let mut u = Ugv::new(params, Vector3::zeros(), 0.0);
+        let go = Demand { motion: Motion::Velocity { vel_m_s: Vector3::new(1.0, 0.0, 0.0), yaw: YawDemand::Rate(0.5) }, speed_limit_m_s: 1.0, climb_limit_m_s: 0.0, descent_limit_m_s: 0.0 };
+        for _ in 0..800 {
+            u.step(0.0025, &go, 1.0);
+        }
+        assert!((u.vel_m_s.x - 1.0).abs() < 1e-9);
+        for _ in 0..400 {
+            u.step(0.0025, &go, 0.0);
+        }
+        assert!(u.vel_m_s.norm() < 1e-9 && u.yaw_rate_rad_s == 0.0, "stopped within a second: {:?}", u.vel_m_s);
+        let held = u.pos_m;
+        for _ in 0..4000 {
+            u.step(0.0025, &go, 0.0);
+        }
+        assert_eq!(u.pos_m, held, "it cannot move");
     }
 }

@@ -80,6 +80,13 @@ impl PeerTable {
         gone
     }
 
+    /// Counts every peer as heard from at `now` (after a link fault silenced them).
+    pub fn refresh_all(&mut self, now: Instant) {
+        for p in self.peers.values_mut() {
+            p.last_seen = now;
+        }
+    }
+
     pub fn is_empty(&self) -> bool {
         self.peers.is_empty()
     }

@@ -352,7 +352,7 @@ mod tests {
     fn a_ball_skimming_a_box_top_is_caught() {
         // Regression: a shape cast let a ball slide through a box level with its top face.
         let bounds = Bounds { min: Vector3::zeros(), max: Vector3::new(20.0, 20.0, 6.0) };
-        let obstacles = [Obstacle { name: "low".into(), shape: Shape::Box { min: Vector3::new(9.0, 0.0, 0.0), max: Vector3::new(11.0, 20.0, 1.0) } }];
+        let obstacles = [Obstacle { name: "low".into(), shape: Shape::Box { min: Vector3::new(9.0, 0.0, 0.0), max: Vector3::new(11.0, 20.0, 1.0) }, hidden: false }];
         let w = World::from_obstacles(bounds, &obstacles);
         let ball = Robot::uav(0.4, &bounds);
         let (a, b) = (Vector3::new(8.4837, 9.9515, 0.99778), Vector3::new(12.1536, 10.0145, 0.99726));
@@ -417,9 +417,9 @@ mod tests {
     fn closed_form_column_distances_agree_with_gjk() {
         let bounds = Bounds { min: Vector3::zeros(), max: Vector3::new(10.0, 10.0, 5.0) };
         let obstacles = [
-            Obstacle { name: "crate".into(), shape: Shape::Box { min: Vector3::new(2.0, 2.0, 0.0), max: Vector3::new(4.0, 3.0, 1.5) } },
-            Obstacle { name: "tank".into(), shape: Shape::Cylinder { from: Vector3::new(7.0, 7.0, 0.0), to: Vector3::new(7.0, 7.0, 2.0), radius: 0.8 } },
-            Obstacle { name: "pipe".into(), shape: Shape::Cylinder { from: Vector3::new(1.0, 6.0, 0.6), to: Vector3::new(5.0, 9.0, 0.6), radius: 0.3 } },
+            Obstacle { name: "crate".into(), shape: Shape::Box { min: Vector3::new(2.0, 2.0, 0.0), max: Vector3::new(4.0, 3.0, 1.5) }, hidden: false },
+            Obstacle { name: "tank".into(), shape: Shape::Cylinder { from: Vector3::new(7.0, 7.0, 0.0), to: Vector3::new(7.0, 7.0, 2.0), radius: 0.8 }, hidden: false },
+            Obstacle { name: "pipe".into(), shape: Shape::Cylinder { from: Vector3::new(1.0, 6.0, 0.6), to: Vector3::new(5.0, 9.0, 0.6), radius: 0.3 }, hidden: false },
         ];
         let w = World::from_obstacles(bounds, &obstacles);
         let (uav, ugv) = (Vehicle { radius: 0.5, ..Scenario::builtin().vehicles[0].clone() }, Scenario::builtin().vehicles[1].clone());

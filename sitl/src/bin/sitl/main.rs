@@ -19,7 +19,8 @@ use net::NetEvent;
 use sitl::autopilot::{Destination, Outgoing};
 use sitl::physics::{PhysicsOptions, STEP_US};
 use sitl::serve::{FrameDecoder, PeerAddr, PeerTable, encode, encode_unknown_command_ack};
-use sitl::boot::{BootError, apply_boot_offsets};
+use sitl::boot::{BootError, ParamError, ParamSetting, apply_boot_offsets};
+use sitl::faults::{FaultError, FaultSchedule, FaultSpec};
 use sitl::{BootOffset, BootTimes, SimOptions, Simulation};
 use world::scenario::Override;
 use world::Scenario;
@@ -78,7 +79,7 @@ Mission extensions (on top of ArduPilot):
   * Telemetry: NAMED_VALUE_FLOAT \"energy\" (scenario units drawn so far) at 2 Hz from every
     vehicle; from the UAV also \"valve_deg\" (2 Hz and on change) and \"grip\" (0 open, 1
     moving, 2 holding the UGV, 3 holding the valve). BATTERY_STATUS.energy_consumed =
-    round(energy) hJ.
+    round(energy) hJ (times SIM_BATT_DRAIN while set: see Battery).
   * Positions are the point a vehicle stands on (0 m up on the ground, as ArduPilot reports).
   * Crash: touching an obstacle (a sphere of the vehicle's radius around the body's centre,
     one radius above a copter's position) crashes the vehicle:
@@ -91,16 +92,48 @@ plus the fixed manipulation costs (perch, release, grip, turn) when each complet
 Time: real time by default; --speedup N runs N times faster; --lockstep steps as fast as the
 host allows. Physics steps at 400 Hz; the same --seed gives the same run for the same inputs.
 
+Battery: each vehicle's scenario battery_energy (default 2000 scenario energy units) is
+BATT_CAPACITY mAh (5000): BATTERY_STATUS and SYS_STATUS report the charge left (%), the mAh
+consumed (energy drawn / battery_energy x BATT_CAPACITY, x SIM_BATT_DRAIN while that is set),
+a 3S voltage sagging from 12.6 V to 9.9 V and the current. energy_consumed = round(energy the
+battery gave) hJ: the vehicle's energy (as before), times SIM_BATT_DRAIN while that is set.
+
+Failsafes, as ArduPilot's, with its parameter names and defaults (all off but Copter's
+low-voltage warning at BATT_LOW_VOLT 10.5 V, and the EKF failsafe): battery (BATT_LOW_MAH,
+BATT_CRT_MAH, BATT_LOW_VOLT, BATT_CRT_VOLT, BATT_LOW_TIMER -> BATT_FS_LOW_ACT, BATT_FS_CRT_ACT),
+GCS (FS_GCS_ENABLE: no HEARTBEAT from MAV_GCS_SYSID for FS_GCS_TIMEOUT s), EKF (FS_EKF_ACTION:
+Copter Land, Rover Hold, once the estimate has stopped aiding for 1 s). During a failsafe
+HEARTBEAT's system_status is CRITICAL.
+
+Faults: parameters a GCS can set (PARAM_SET) or --param sets at boot, or --fault schedules:
+  SIM_ENGINE_FAIL=1 (Rover)   the drive fails: it brakes and cannot move (SIM_ENGINE_MUL = the
+                              share of drive left, default 0); SYS_STATUS MOTOR_OUTPUTS unhealthy
+  SIM_GRIP_FAIL=1 (Copter)    MAV_CMD_DO_GRIPPER grab FAILED, \"Gripper: failed to grab\"
+  SIM_BATT_DRAIN=X            the battery drains X times as fast (default 1)
+  SIM_GPS1_ENABLE=0           GPS lost: GPS_RAW_INT repeats its last fix for 4 s, then NO_GPS with
+                              no satellites; SYS_STATUS GPS unhealthy; the estimate holds 7 s, then
+                              \"EKF3 IMU0 stopped aiding\" and, 1 s later, the EKF failsafe
+  SIM_LINK_DROP=S             nothing in or out on this vehicle's endpoints for S s (<0: forever)
+SIM_GRIP_FAIL, SIM_BATT_DRAIN and SIM_LINK_DROP are ours; the others are ArduPilot SITL's.
+--fault KIND:VEHICLE@START[+DURATION][=VALUE] (simulated seconds from start; without DURATION
+the fault stays): drive (UGV; VALUE = SIM_ENGINE_MUL), grip (UAV), battery (VALUE = drain,
+required), gps, link (DURATION required). Each start and end is logged and in the summary.
+
 On SIGINT/SIGTERM (or after --duration) it exits cleanly and, with --summary FILE, writes
-{\"sim_time_s\", \"vehicles\": {name: {\"energy\", \"distance_m\", \"crashed\", \"position\"}},
- \"collisions\", \"valve_deg\", \"valve_turned\"}.
+{\"sim_time_s\", \"vehicles\": {name: {\"energy\", \"distance_m\", \"crashed\", \"position\", \"speed_m_s\",
+ \"in_contact\"}},
+ \"collisions\", \"valve_deg\", \"valve_turned\", \"faults\": [{\"kind\", \"vehicle\", \"start_s\",
+ \"end_s\" (null while it lasts), \"value\"}]}.
 
 Examples:
   sitl                                   # valve_yard in real time: uav on 5760, ugv on 5770
   sitl --speedup 10 --out 127.0.0.1:14550
   mavproxy.py --master tcp:127.0.0.1:5760
   sitl --scenario my_yard.toml --set uav.energy_per_m_carrying=20 --lockstep --summary run.json
-  sitl --boot-offset uav=20,0 --ardupilot-boot-times   # the UAV boots 20 m east, slowly";
+  sitl --boot-offset uav=20,0 --ardupilot-boot-times   # the UAV boots 20 m east, slowly
+  sitl --lockstep --fault drive:ugv@60 --fault gps:uav@40+10 --fault link:ugv@50+8
+  sitl --param uav.BATT_LOW_MAH=1500 --param uav.BATT_FS_LOW_ACT=2 --fault battery:uav@30=3
+  sitl --fault grip:uav@0 --fault drive:ugv@20+15=0.5   # no grip; the UGV at half drive for 15 s";
 
 #[derive(Debug, Parser)]
 #[command(name = "sitl", version, about = ABOUT, long_about = LONG_ABOUT)]
@@ -154,6 +187,15 @@ struct Cli {
     /// at 40 s (simulated).
     #[arg(long)]
     ardupilot_boot_times: bool,
+    /// Set a parameter at boot, as ArduPilot SITL's defaults file (repeatable): NAME=VALUE on
+    /// every vehicle that has NAME, VEHICLE.NAME=VALUE on one, e.g. uav.BATT_FS_LOW_ACT=2.
+    #[arg(long = "param", value_name = "[VEHICLE.]NAME=VALUE")]
+    param: Vec<ParamSetting>,
+    /// Inject a fault in simulated time (repeatable): KIND:VEHICLE@START[+DURATION][=VALUE],
+    /// KIND drive, grip, battery, gps or link, e.g. drive:ugv@60, battery:uav@30=3,
+    /// gps:uav@40+10, link:ugv@50+8.
+    #[arg(long = "fault", value_name = "SPEC")]
+    fault: Vec<FaultSpec>,
 }
 
 /// A non-negative, finite number of seconds.
@@ -180,7 +222,9 @@ fn main() {
     if let Err(e) = rt.block_on(run(cli)) {
         eprintln!("sitl: {e:#}");
         // A bad scenario file or --set is the user's input: 2, as for bad flags.
-        let bad_input = e.chain().any(|c| c.is::<world::ScenarioError>() || c.is::<BootError>());
+        let bad_input = e
+            .chain()
+            .any(|c| c.is::<world::ScenarioError>() || c.is::<BootError>() || c.is::<ParamError>() || c.is::<FaultError>());
         std::process::exit(if bad_input { 2 } else { 1 });
     }
 }
@@ -202,6 +246,8 @@ struct Link {
     peers: PeerTable,
     tcp: HashMap<u64, mpsc::Sender<Vec<u8>>>,
     decoders: HashMap<u64, FrameDecoder>,
+    /// A link fault holds everything back (the peers are kept meanwhile).
+    down: bool,
 }
 
 async fn run(cli: Cli) -> Result<()> {
@@ -226,7 +272,10 @@ async fn run(cli: Cli) -> Result<()> {
         options.copter_stream_hz = hz;
         options.rover_stream_hz = hz;
     }
+    let faults = FaultSchedule::new(&cli.fault, &scenario)?;
     let mut sim = Simulation::new(scenario, options);
+    sim.apply_params(&cli.param)?;
+    sim.set_faults(faults);
 
     let (tx, mut rx) = mpsc::channel::<NetEvent>(net::INPUT_QUEUE);
     let conn_ids = Arc::new(AtomicU64::new(1));
@@ -238,7 +287,7 @@ async fn run(cli: Cli) -> Result<()> {
         for &o in &outs {
             peers.touch(PeerAddr::Out(o), Instant::now());
         }
-        links.push(Link { sockets, peers, tcp: HashMap::new(), decoders: HashMap::new() });
+        links.push(Link { sockets, peers, tcp: HashMap::new(), decoders: HashMap::new(), down: false });
     }
     drop(tx);
 
@@ -260,6 +309,9 @@ async fn run(cli: Cli) -> Result<()> {
     );
     for o in &outs {
         println!("sitl: pushing every vehicle to udp {o}");
+    }
+    for f in &cli.fault {
+        println!("sitl: fault {}", f.text);
     }
     println!("sitl: ready");
 
@@ -291,9 +343,10 @@ async fn run(cli: Cli) -> Result<()> {
         }
         flush(&mut sim, &mut links);
         // 3. Housekeeping.
+        update_link_faults(&sim, &mut links);
         if last_expire.elapsed() >= Duration::from_secs(1) {
             last_expire = Instant::now();
-            for l in &mut links {
+            for l in links.iter_mut().filter(|l| !l.down) {
                 for gone in l.peers.expire(last_expire) {
                     if let PeerAddr::Tcp(c) = gone {
                         l.tcp.remove(&c);
@@ -352,6 +405,17 @@ fn spawn_signal_watch(stop: Arc<AtomicBool>) {
     });
 }
 
+/// A link that comes back keeps its peers: their silence was the fault's.
+fn update_link_faults(sim: &Simulation, links: &mut [Link]) {
+    for (i, l) in links.iter_mut().enumerate() {
+        let down = !sim.link_up(i);
+        if l.down && !down {
+            l.peers.refresh_all(Instant::now());
+        }
+        l.down = down;
+    }
+}
+
 fn handle_net(sim: &mut Simulation, links: &mut [Link], ev: NetEvent) {
     match ev {
         NetEvent::TcpOpened { vehicle, conn, writer } => {
@@ -368,6 +432,10 @@ fn handle_net(sim: &mut Simulation, links: &mut [Link], ev: NetEvent) {
             }
         }
         NetEvent::Bytes { vehicle, from, bytes, datagram } => {
+            // A dropped link: whatever arrives is lost.
+            if !sim.link_up(vehicle) {
+                return;
+            }
             let Some(l) = links.get_mut(vehicle) else { return };
             let mut one_off;
             let decoder = match (datagram, from) {
@@ -397,7 +465,7 @@ fn handle_net(sim: &mut Simulation, links: &mut [Link], ev: NetEvent) {
 fn flush(sim: &mut Simulation, links: &mut [Link]) {
     while let Some((vehicle, t)) = sim.poll_transmit() {
         let Some(l) = links.get_mut(vehicle) else { continue };
-        if l.peers.is_empty() {
+        if l.peers.is_empty() || !sim.link_up(vehicle) {
             continue;
         }
         let sysid = sim.autopilots[vehicle].sysid as u32;
