@@ -320,5 +320,19 @@ holds above it instead).
       <field type="float" name="yaw" units="rad">Heading, counter-clockwise from east (ENU), -pi to pi.</field>
       <field type="uint8_t" name="flags" enum="COORD_VEHICLE_STATE_FLAGS" display="bitmask">Validity of the fields and the vehicle's condition.</field>
     </message>
+    <message id="61216" name="COORD_REPLAN">
+      <description>One chunk of a replanning notice: the sender entered a new replanning epoch (a fault mid-mission); which methods can no longer be done, and why. Every agent replans on what is left of the tree.</description>
+      <field type="uint8_t" name="target_system">Destination system id.</field>
+      <field type="uint8_t" name="target_component">Destination component id.</field>
+      <field type="uint32_t" name="epoch">Sender's link epoch.</field>
+      <field type="uint16_t" name="seq">Sender's link sequence number for this destination.</field>
+      <field type="uint32_t" name="agent_seq">Agent-level sequence number of the envelope (0 for COORD_AGENT_ACK).</field>
+      <field type="uint16_t" name="transfer">Transfer id shared by all chunks of one document.</field>
+      <field type="uint8_t" name="chunk">Index of this chunk, 0 to chunk_count - 1.</field>
+      <field type="uint8_t" name="chunk_count">Number of chunks in the transfer.</field>
+      <field type="uint16_t" name="total_len" units="bytes">Length of the whole document.</field>
+      <field type="uint8_t" name="chunk_len" units="bytes">Bytes of data used by this chunk.</field>
+      <field type="uint8_t[200]" name="data">Chunk bytes (UTF-8 JSON of the agent message).</field>
+    </message>
   </messages>
 </mavlink>

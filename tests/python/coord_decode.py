@@ -18,7 +18,7 @@ import sys
 
 from pymavlink.generator import mavgen
 
-CHUNKED = {"COORD_TASK_VIEW", "COORD_SCHEDULE", "COORD_NONLOCAL_REQUEST", "COORD_AWARD", "COORD_AGENT_JSON"}
+CHUNKED = {"COORD_TASK_VIEW", "COORD_SCHEDULE", "COORD_NONLOCAL_REQUEST", "COORD_AWARD", "COORD_REPLAN", "COORD_AGENT_JSON"}
 
 
 def generate(xml, workdir):

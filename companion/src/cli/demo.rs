@@ -39,6 +39,31 @@ pub struct DemoArgs {
     /// The sitl binary (default: the one beside this program).
     #[arg(long, value_name = "FILE")]
     pub sitl: Option<PathBuf>,
+    /// A fault for the SITL to inject mid-mission (repeatable), in its `--fault` syntax:
+    /// KIND:VEHICLE@T[+DURATION][=VALUE], T in simulated seconds since the SITL started, e.g.
+    /// drive:ugv@60 (the UGV's drive fails), grip:uav@0 (the gripper refuses), battery:uav@30=3
+    /// (drains 3x faster), gps:uav@40+10 (no GPS for 10 s), link:ugv@50+8 (the companion's
+    /// link to its autopilot drops for 8 s). See `sitl --help`. Faults, replans and the
+    /// outcome are printed as they happen and written to summary.json.
+    #[arg(long = "fault", value_name = "SPEC")]
+    pub faults: Vec<String>,
+    /// An autopilot parameter the SITL boots with (repeatable), e.g. BATT_FS_LOW_ACT=2.
+    #[arg(long = "param", value_name = "NAME=VALUE")]
+    pub params: Vec<String>,
+    /// Kill a vehicle's companion process (SIGKILL) at a simulated time, e.g. ugv@60
+    /// (repeatable): the others go on without it where they can.
+    #[arg(long = "kill-companion", value_name = "VEHICLE@T", value_parser = parse_kill)]
+    pub kills: Vec<(String, f64)>,
+}
+
+/// `VEHICLE@T` of --kill-companion.
+fn parse_kill(s: &str) -> Result<(String, f64), String> {
+    let (name, t) = s.split_once('@').ok_or_else(|| format!("{s:?}: expected VEHICLE@SECONDS, e.g. ugv@60"))?;
+    let t: f64 = t.parse().map_err(|_| format!("{s:?}: {t:?} is not a number of seconds"))?;
+    if name.is_empty() || !(t >= 0.0 && t.is_finite()) {
+        return Err(format!("{s:?}: expected VEHICLE@SECONDS with SECONDS >= 0"));
+    }
+    Ok((name.to_string(), t))
 }
 
 /// Entry point of `companion demo`: 0 when the valve was turned without a
@@ -73,15 +98,31 @@ pub fn main(args: DemoArgs) -> ExitCode {
         coord_port: args.coord_port,
         timeout_s: args.timeout,
         sitl: args.sitl.clone(),
+        faults: args.faults.clone(),
+        params: args.params.clone(),
+        kills: args.kills.clone(),
     };
+    if let Some((name, _)) = args.kills.iter().find(|(n, _)| scenario.vehicle(n).is_none()) {
+        eprintln!("error: --kill-companion {name}: no vehicle of that name in the scenario");
+        return ExitCode::from(2);
+    }
     match demo::run_demo(&cfg, &scenario, &p) {
         Ok(s) => {
             println!("chosen plan: {}", plan::describe_alternative(&s.alternative));
+            if s.final_alternative != s.alternative {
+                println!("after replanning: {}", plan::describe_alternative(&s.final_alternative));
+            }
             println!("planned cost {:.1}; measured energy {}", s.planned_cost, s.measured_energy.iter().map(|(v, e)| format!("{v} {e:.1}")).collect::<Vec<_>>().join(", "));
             let measured: f64 = s.measured_energy.values().sum();
             println!("planned vs measured energy: {:.1} vs {:.1} ({:+.1}%)", s.planned_cost, measured, 100.0 * (measured - s.planned_cost) / s.planned_cost.max(1e-9));
             println!("mission time {:.1} s (planned {:.1} s), wall {:.1} s", s.mission_time_s, s.planned_duration_s, s.wall_time_s);
             println!("valve turned: {} ({:.0} deg); collisions: {}", if s.valve_turned { "yes" } else { "NO" }, s.valve_deg, s.collisions);
+            if !s.faults.injected.is_empty() || !s.replans.is_empty() {
+                println!("faults injected {}, detected {}, replans {}; outcome: {}", s.faults.injected.len(), s.faults.detected.len(), s.replans.len(), s.outcome);
+            }
+            for (v, how) in s.companions.iter().filter(|(_, h)| *h != "completed") {
+                println!("{v}'s companion: {how}");
+            }
             println!("wrote {}", args.out.display());
             if s.valve_turned && s.collisions == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE }
         }

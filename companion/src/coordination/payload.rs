@@ -2,7 +2,7 @@
 //!
 //! Every agent message kind has its own COORD_* message. Fixed-size ones (goal, non-local
 //! reply, bid, commitment, progress, abort, barrier, agent ack) are typed fields; the ones
-//! carrying lists (task view, non-local request, award, schedule) are the message's JSON
+//! carrying lists (task view, non-local request, award, schedule, replan) are the message's JSON
 //! split into chunks. A typed message whose text would not fit its field is sent as
 //! COORD_AGENT_JSON chunks instead, so every envelope can be carried unchanged.
 //! The reliable-delivery fields (target, epoch, seq) are filled in by the link ([`stamp`]).
@@ -13,7 +13,7 @@ use super::chunk::{self, CHUNK_DATA_LEN, Chunk, ChunkError};
 use super::dialect::{
     COORD_ABORT_DATA, COORD_AGENT_ACK_DATA, COORD_AGENT_JSON_DATA, COORD_AWARD_DATA, COORD_BARRIER_DATA, COORD_BID_DATA,
     COORD_COMMITMENT_DATA, COORD_GOAL_DATA, COORD_HELLO_DATA, COORD_NONLOCAL_REPLY_DATA, COORD_NONLOCAL_REQUEST_DATA,
-    COORD_PROGRESS_DATA, COORD_SCHEDULE_DATA, COORD_TASK_VIEW_DATA, CoordCommitmentKind, CoordEstimateStatus, CoordProgressState,
+    COORD_PROGRESS_DATA, COORD_REPLAN_DATA, COORD_SCHEDULE_DATA, COORD_TASK_VIEW_DATA, CoordCommitmentKind, CoordEstimateStatus, CoordProgressState,
     CoordStage, MavMessage,
 };
 use mavlink::types::CharArray;
@@ -56,6 +56,8 @@ pub enum DocumentKind {
     NonLocalRequest,
     /// COORD_AWARD.
     Award,
+    /// COORD_REPLAN.
+    Replan,
     /// COORD_AGENT_JSON (any message).
     AgentJson,
 }
@@ -199,7 +201,7 @@ fn typed(envelope: &Envelope) -> Option<MavMessage> {
             ..Default::default()
         }),
         Message::Ack { seq } => MavMessage::COORD_AGENT_ACK(COORD_AGENT_ACK_DATA { agent_seq, acked: *seq, ..Default::default() }),
-        Message::TaskView { .. } | Message::NonLocalRequest { .. } | Message::Award { .. } | Message::Schedule { .. } => return None,
+        Message::TaskView { .. } | Message::NonLocalRequest { .. } | Message::Award { .. } | Message::Schedule { .. } | Message::Replan { .. } => return None,
     })
 }
 
@@ -209,6 +211,7 @@ fn document_kind(message: &Message) -> DocumentKind {
         Message::Schedule { .. } => DocumentKind::Schedule,
         Message::NonLocalRequest { .. } => DocumentKind::NonLocalRequest,
         Message::Award { .. } => DocumentKind::Award,
+        Message::Replan { .. } => DocumentKind::Replan,
         _ => DocumentKind::AgentJson,
     }
 }
@@ -239,6 +242,7 @@ fn chunk_message(kind: DocumentKind, agent_seq: u32, is_final: bool, c: &Chunk) 
         DocumentKind::Schedule => build!(COORD_SCHEDULE, COORD_SCHEDULE_DATA { is_final: u8::from(is_final), }),
         DocumentKind::NonLocalRequest => build!(COORD_NONLOCAL_REQUEST, COORD_NONLOCAL_REQUEST_DATA {}),
         DocumentKind::Award => build!(COORD_AWARD, COORD_AWARD_DATA {}),
+        DocumentKind::Replan => build!(COORD_REPLAN, COORD_REPLAN_DATA {}),
         DocumentKind::AgentJson => build!(COORD_AGENT_JSON, COORD_AGENT_JSON_DATA {}),
     }
 }
@@ -266,6 +270,7 @@ pub fn decode(message: &MavMessage) -> Received {
         M::COORD_SCHEDULE(m) => return chunk!(DocumentKind::Schedule, m),
         M::COORD_NONLOCAL_REQUEST(m) => return chunk!(DocumentKind::NonLocalRequest, m),
         M::COORD_AWARD(m) => return chunk!(DocumentKind::Award, m),
+        M::COORD_REPLAN(m) => return chunk!(DocumentKind::Replan, m),
         M::COORD_AGENT_JSON(m) => return chunk!(DocumentKind::AgentJson, m),
         M::COORD_GOAL(m) => (m.agent_seq, Message::Goal { mission: string(&m.mission), digest: m.digest }),
         M::COORD_NONLOCAL_REPLY(m) => {
@@ -319,7 +324,7 @@ pub(crate) fn reliable_fields(message: &MavMessage) -> Option<(u8, u8, u32, u16)
     }
     fields!(
         COORD_HELLO, COORD_GOAL, COORD_TASK_VIEW, COORD_SCHEDULE, COORD_NONLOCAL_REQUEST, COORD_NONLOCAL_REPLY, COORD_BID, COORD_AWARD,
-        COORD_COMMITMENT, COORD_PROGRESS, COORD_ABORT, COORD_BARRIER, COORD_AGENT_ACK, COORD_AGENT_JSON
+        COORD_COMMITMENT, COORD_PROGRESS, COORD_ABORT, COORD_BARRIER, COORD_AGENT_ACK, COORD_AGENT_JSON, COORD_REPLAN
     )
 }
 
@@ -340,7 +345,7 @@ pub fn stamp(message: &mut MavMessage, target_system: u8, target_component: u8, 
     }
     set!(
         COORD_HELLO, COORD_GOAL, COORD_TASK_VIEW, COORD_SCHEDULE, COORD_NONLOCAL_REQUEST, COORD_NONLOCAL_REPLY, COORD_BID, COORD_AWARD,
-        COORD_COMMITMENT, COORD_PROGRESS, COORD_ABORT, COORD_BARRIER, COORD_AGENT_ACK, COORD_AGENT_JSON
+        COORD_COMMITMENT, COORD_PROGRESS, COORD_ABORT, COORD_BARRIER, COORD_AGENT_ACK, COORD_AGENT_JSON, COORD_REPLAN
     );
 }
 
@@ -387,6 +392,7 @@ mod tests {
                     .collect(),
             },
             Message::Progress { label: "perch".into(), finished: true, time_s: 18.0 },
+            Message::Replan { epoch: 2, excluded: vec!["ride_ugv_drive_to_location".into()], reason: "ugv: the drive failed".into() },
             Message::Abort { reason: "peer ugv lost".into() },
             Message::Barrier { stage: Stage::Commit, round: 3, changed: true },
             Message::Ack { seq: 41 },

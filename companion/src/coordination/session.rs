@@ -2,8 +2,9 @@
 //!
 //! The session moves envelopes both ways (the agent's `Transmit`s to the link, the link's
 //! received envelopes to the agent), runs the agent's timers on the mission clock (seconds
-//! since the session was made, wall time), and turns a lost peer into an abort of the
-//! agent, so every side ends with a clear failure instead of hanging. The owner reads the
+//! since the session was made, wall time), and turns a lost peer into a call of the
+//! agent's `peer_lost`: the survivors replan without it (or fail clearly when nothing is
+//! left they can do), instead of hanging. The owner reads the
 //! agent's events with [`AgentSession::next_event`] and reports method progress through
 //! [`AgentSession::agent_mut`].
 
@@ -68,7 +69,7 @@ impl AgentSession {
     }
 
     /// The next agent event. Sends what the agent wants sent and feeds it what arrives
-    /// meanwhile. A lost peer aborts the agent (its `Failed` event follows).
+    /// meanwhile. A lost peer is reported to the agent, which replans without it.
     pub async fn next_event(&mut self) -> Result<Event, SessionError> {
         loop {
             self.flush_transmits().await?;
@@ -108,9 +109,9 @@ impl AgentSession {
             }
             LinkEvent::PeerLost { peer, agent, reason } => {
                 let who = agent.unwrap_or_else(|| peer.to_string());
-                tracing::error!(peer = %who, %reason, "coordination peer lost; aborting");
+                tracing::error!(peer = %who, %reason, "coordination peer lost; replanning without it");
                 let now = self.now_s();
-                self.agent.abort(now, &format!("peer {who} lost: {reason}"));
+                self.agent.peer_lost(now, &who, &reason.to_string());
             }
         }
         Ok(())

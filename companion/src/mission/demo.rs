@@ -15,8 +15,8 @@ use world::scenario::Override;
 use world::Scenario;
 
 use super::plan::{MissionPlan, describe_alternative};
-use super::plots::{self, Slot};
-use super::run::{MissionReport, ProgressLine};
+use super::plots::{self, Mark, Slot};
+use super::run::{FaultRecord, MissionReport, ProgressLine, ReplanRecord};
 
 /// What `companion demo` needs.
 #[derive(Debug, Clone)]
@@ -32,12 +32,21 @@ pub struct DemoConfig {
     pub timeout_s: f64,
     /// The `sitl` binary (default: beside this one).
     pub sitl: Option<PathBuf>,
+    /// Faults for the SITL to inject (its `--fault` specs).
+    pub faults: Vec<String>,
+    /// Autopilot parameters the SITL boots with (its `--param NAME=VALUE`).
+    pub params: Vec<String>,
+    /// Companions to kill (SIGKILL) at a simulated time: (vehicle, seconds since the SITL started).
+    pub kills: Vec<(String, f64)>,
 }
 
 /// `summary.json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
+    /// The plan agreed first.
     pub alternative: BTreeMap<String, String>,
+    /// The plan carried out at the end (another one after a replan).
+    pub final_alternative: BTreeMap<String, String>,
     pub planned_cost: f64,
     pub measured_energy: BTreeMap<String, f64>,
     pub mission_time_s: f64,
@@ -46,6 +55,23 @@ pub struct Summary {
     pub planned_duration_s: f64,
     pub wall_time_s: f64,
     pub valve_deg: f64,
+    /// "valve turned", or why not.
+    pub outcome: String,
+    /// Faults injected (by the SITL, or companions killed) and detected (by the companions).
+    pub faults: Faults,
+    /// Every replan, as each vehicle saw it.
+    pub replans: Vec<ReplanRecord>,
+    /// How each companion process ended.
+    pub companions: BTreeMap<String, String>,
+}
+
+/// The faults of a run.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Faults {
+    /// What the SITL injected (its summary's `faults`), and companions killed.
+    pub injected: Vec<serde_json::Value>,
+    /// What the companions detected.
+    pub detected: Vec<FaultRecord>,
 }
 
 /// Kills the child on drop, so nothing outlives a failed demo.
@@ -121,6 +147,8 @@ pub fn run_demo(cfg: &DemoConfig, scenario: &Scenario, plan: &MissionPlan) -> an
     sitl_cmd
         .args(scenario_args(cfg))
         .args(["--speedup", &cfg.speedup.to_string(), "--base-port", &cfg.base_port.to_string()])
+        .args(cfg.faults.iter().flat_map(|f| ["--fault".to_string(), f.clone()]))
+        .args(cfg.params.iter().flat_map(|p| ["--param".to_string(), p.clone()]))
         .arg("--summary")
         .arg(staging.join("sitl-summary.json"))
         .stdin(Stdio::null())
@@ -176,7 +204,20 @@ pub fn run_demo(cfg: &DemoConfig, scenario: &Scenario, plan: &MissionPlan) -> an
     let mut stage = String::from("Init");
     let deadline = Instant::now() + Duration::from_secs_f64(cfg.timeout_s + 30.0);
     let mut last_print = Instant::now() - Duration::from_secs(1);
+    let mut kills = cfg.kills.clone();
+    let mut killed: Vec<serde_json::Value> = Vec::new();
     loop {
+        // Simulated time since the SITL started, as near as wall time tells.
+        let sim_s = started.elapsed().as_secs_f64() * cfg.speedup;
+        for (name, at_s) in kills.extract_if(.., |(_, at)| sim_s >= *at) {
+            if let Some((_, g)) = companions.iter_mut().find(|(n, _)| *n == name) {
+                if let Some(c) = g.0.as_mut() {
+                    let _ = c.kill();
+                    println!("[{:6.1} s] FAULT {name}'s companion killed (SIGKILL) at about {sim_s:.0} s simulated", started.elapsed().as_secs_f64());
+                    killed.push(serde_json::json!({"kind": "companion_killed", "vehicle": name, "start_s": at_s}));
+                }
+            }
+        }
         let all_done = companions.iter_mut().all(|(_, g)| g.0.as_mut().is_none_or(|c| matches!(c.try_wait(), Ok(Some(_)))));
         if all_done {
             break;
@@ -186,6 +227,24 @@ pub fn run_demo(cfg: &DemoConfig, scenario: &Scenario, plan: &MissionPlan) -> an
         }
         match rx.recv_timeout(Duration::from_millis(100)) {
             Ok(p) => {
+                let at = started.elapsed().as_secs_f64();
+                if let Some(f) = &p.fault {
+                    println!("[{at:6.1} s] FAULT {} at {:.1} s: {}", f.vehicle, f.time_s, f.what);
+                }
+                if let Some(r) = &p.replan {
+                    match (&r.to, r.planned_cost_left) {
+                        (None, _) => println!("[{at:6.1} s] REPLAN {} epoch {} at {:.1} s: {}; was {}", p.vehicle, r.epoch, r.time_s, r.reason, describe_alternative(&r.from)),
+                        (Some(to), left) => println!(
+                            "[{at:6.1} s] REPLAN {} epoch {} agreed in {:.2} s: {} -> {}, planned cost left {:.1}",
+                            p.vehicle,
+                            r.epoch,
+                            r.agreed_after_s.unwrap_or(0.0),
+                            describe_alternative(&r.from),
+                            describe_alternative(to),
+                            left.unwrap_or(0.0)
+                        ),
+                    }
+                }
                 if let Some(s) = &p.stage {
                     stage = s.clone();
                     status.insert(p.vehicle.clone(), s.clone());
@@ -204,13 +263,15 @@ pub fn run_demo(cfg: &DemoConfig, scenario: &Scenario, plan: &MissionPlan) -> an
         }
     }
     let mut failures = Vec::new();
+    let mut exits = BTreeMap::new();
     for (name, g) in &mut companions {
         if let Some(mut c) = g.0.take() {
-            match c.wait() {
-                Ok(s) if s.success() => {}
-                Ok(s) => failures.push(format!("{name}'s companion exited with {s} (log: {})", staging.join(format!("{name}.log")).display())),
-                Err(e) => failures.push(format!("{name}: {e}")),
-            }
+            let how = match c.wait() {
+                Ok(s) if s.success() => "completed".to_string(),
+                Ok(s) => format!("exited with {s} (log: logs/{name}.log)"),
+                Err(e) => format!("unknown: {e}"),
+            };
+            exits.insert(name.clone(), how);
         }
     }
     sitl.terminate(Duration::from_secs(5));
@@ -227,6 +288,9 @@ pub fn run_demo(cfg: &DemoConfig, scenario: &Scenario, plan: &MissionPlan) -> an
             }
         }
     }
+    if reports.is_empty() {
+        failures.push(format!("no companion wrote a report ({})", exits.iter().map(|(n, e)| format!("{n}: {e}")).collect::<Vec<_>>().join("; ")));
+    }
     let sitl_summary: serde_json::Value = std::fs::read_to_string(staging.join("sitl-summary.json"))
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok())
@@ -235,7 +299,9 @@ pub fn run_demo(cfg: &DemoConfig, scenario: &Scenario, plan: &MissionPlan) -> an
         bail!("{} (files kept in {})", failures.join("; "), staging.display());
     }
 
-    let summary = summarise(scenario, plan, &reports, &sitl_summary, started.elapsed().as_secs_f64());
+    let mut summary = summarise(scenario, plan, &reports, &sitl_summary, started.elapsed().as_secs_f64());
+    summary.faults.injected.extend(killed);
+    summary.companions = exits;
     write_outputs(cfg, &staging, scenario, plan, &reports, &summary)?;
     Ok(summary)
 }
@@ -249,16 +315,27 @@ fn summarise(scenario: &Scenario, plan: &MissionPlan, reports: &BTreeMap<String,
     }
     let (t0, t1) = reports.values().flat_map(|r| r.phases.iter()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.start_s), b.max(p.end_s)));
     let valve_deg = sitl["valve_deg"].as_f64().or_else(|| reports.values().filter_map(|r| r.valve_deg).next()).unwrap_or(0.0);
+    let valve_turned = sitl["valve_turned"].as_bool().unwrap_or(valve_deg >= super::execute::TURN_DEGREES - 1.0);
+    let errors: Vec<String> = reports.values().filter_map(|r| r.error.as_ref().map(|e| format!("{}: {e}", r.vehicle))).collect();
+    let outcome = if valve_turned { "valve turned".to_string() } else if errors.is_empty() { "valve not turned".to_string() } else { format!("valve not turned: {}", errors.join("; ")) };
+    let mut replans: Vec<ReplanRecord> = reports.values().flat_map(|r| r.replans.iter().cloned()).collect();
+    replans.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+    let final_alternative = replans.iter().rev().find_map(|r| r.to.clone()).unwrap_or_else(|| plan.report.alternative.clone());
     Summary {
         alternative: plan.report.alternative.clone(),
+        final_alternative,
         planned_cost: reports.values().map(|r| r.planned_cost).sum::<f64>().max(0.0),
         measured_energy: measured,
         mission_time_s: if t1 > t0 { t1 - t0 } else { 0.0 },
-        valve_turned: sitl["valve_turned"].as_bool().unwrap_or(valve_deg >= super::execute::TURN_DEGREES - 1.0),
+        valve_turned,
         collisions: sitl["collisions"].as_u64().unwrap_or(0),
         planned_duration_s: plan.report.duration,
         wall_time_s: wall_s,
         valve_deg,
+        outcome,
+        faults: Faults { injected: sitl["faults"].as_array().cloned().unwrap_or_default(), detected: reports.values().flat_map(|r| r.faults.iter().cloned()).collect() },
+        replans,
+        companions: BTreeMap::new(),
     }
 }
 
@@ -275,7 +352,13 @@ fn write_outputs(cfg: &DemoConfig, staging: &Path, scenario: &Scenario, plan: &M
         .filter(|p| p.label != "stand still")
         .map(|p| plots::Phase { start_s: p.start_s - t0, end_s: p.end_s - t0, ..p.clone() })
         .collect();
-    plots::trajectories_svg(&staging.join("trajectories.svg"), &tracks, &phases)?;
+    let mut marks: Vec<Mark> = summary.faults.detected.iter().map(|f| Mark { time_s: f.time_s - t0, text: format!("fault {}: {}", f.vehicle, f.what) }).collect();
+    let mut epochs = std::collections::BTreeSet::new();
+    for r in summary.replans.iter().filter(|r| epochs.insert(r.epoch)) {
+        let to = r.to.as_ref().map_or_else(|| "no plan".to_string(), describe_alternative);
+        marks.push(Mark { time_s: r.time_s - t0, text: format!("replan {}: {to}", r.epoch) });
+    }
+    plots::trajectories_svg(&staging.join("trajectories.svg"), &tracks, &phases, &marks)?;
     let planned: Vec<(String, Vec<super::plan::Leg>)> = plan.paths.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
     plots::map_svg(&staging.join("map.svg"), scenario, &planned, &tracks)?;
     let schedules: BTreeMap<String, Vec<Slot>> = plan

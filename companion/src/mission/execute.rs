@@ -41,7 +41,7 @@ pub type ProgressFn<'a> = &'a mut (dyn FnMut(&'static str, &Progress) + Send);
 /// the planners' reference points (the UAV's centre) and the autopilot's (the
 /// UAV's underside, which rests on the ground or the deck).
 pub struct MethodRunner {
-    pub world: World,
+    pub world: std::sync::Arc<World>,
     pub geometry: MissionGeometry,
     pub options: PlanOptions,
     pub executor: Executor,
@@ -50,6 +50,11 @@ pub struct MethodRunner {
 }
 
 impl MethodRunner {
+    /// The same runner planning on `ctx`'s map and points (after a replan).
+    pub fn with_context(&self, ctx: &super::situation::PlanningContext) -> MethodRunner {
+        MethodRunner { world: ctx.world.clone(), geometry: ctx.geometry.clone(), options: self.options.clone(), executor: self.executor.clone(), deck: self.deck.clone() }
+    }
+
     /// From the autopilot's position of the UAV (the point it stands on, 0 m up
     /// on the ground, as ArduPilot and our SITL report it) to the planners'
     /// reference point, the centre of its ball.
@@ -85,6 +90,14 @@ impl MethodRunner {
         }
     }
 
+    /// Whether the UAV stands landed on the deck of a UGV whose floor point is `ugv`.
+    fn stands_on_deck(&self, ugv: Vector3<f64>) -> bool {
+        let t = self.executor.vehicle().snapshot();
+        let Some(p) = t.position_m() else { return false };
+        let deck_top = ugv.z + self.geometry.ugv.deck_height_m;
+        t.landed == crate::vehicle::LandedState::OnGround && (p.xy() - ugv.xy()).norm() < self.geometry.ugv.radius && (p.z - deck_top).abs() < 0.15
+    }
+
     fn coster(&self) -> Coster<'_> {
         Coster { world: &self.world, geometry: &self.geometry, options: self.options.clone() }
     }
@@ -95,9 +108,11 @@ impl MethodRunner {
         let g = &self.geometry;
         let take_off = |from_centre: Vector3<f64>, to: Vector3<f64>| -> Result<Vec<Primitive>, ExecuteError> {
             let path = self.coster().take_off_path(from_centre, to)?;
-            // take_off_path starts with a vertical climb when the UAV is on the floor.
+            // take_off_path starts with a vertical climb when the UAV is low; a take-off
+            // command only when it also stands (a replan can find it low in the air).
             let climbs = path.len() >= 2 && (path[1].xy() - path[0].xy()).norm() < 1e-9 && path[1].z > path[0].z;
-            if climbs {
+            let airborne = matches!(self.executor.vehicle().snapshot().landed, crate::vehicle::LandedState::InAir | crate::vehicle::LandedState::TakingOff);
+            if climbs && !airborne {
                 let altitude_m = path[1].z - self.centre_offset().z;
                 Ok(vec![Primitive::TakeOff { altitude_m }, Primitive::FlyPath { path: self.uav_setpoints(&path[1..]) }])
             } else {
@@ -108,6 +123,8 @@ impl MethodRunner {
             StandStill => vec![],
             FlyToValve => take_off(self.uav_centre(self.position()?), g.grip_point)?,
             PositionAboveUgv(at) => take_off(self.uav_centre(self.position()?), g.above_deck(self.ugv_floor(at)))?,
+            // Already there (a failsafe landed it on the deck): nothing to do.
+            LandOnUgv(at) if self.stands_on_deck(self.ugv_floor(at)) => vec![],
             LandOnUgv(at) => {
                 let ugv = self.ugv_floor(at);
                 let deck = match &self.deck {
@@ -155,16 +172,27 @@ impl MethodRunner {
         })
     }
 
-    /// Runs `behaviour` to the end, reporting progress.
-    pub async fn run(&self, behaviour: Behaviour, progress: ProgressFn<'_>) -> Result<(), ExecuteError> {
+    /// Runs `behaviour` to the end, reporting progress; stops (leaving the vehicle safe) when
+    /// `stop` turns true.
+    pub async fn run(&self, behaviour: Behaviour, progress: ProgressFn<'_>, mut stop: tokio::sync::watch::Receiver<bool>) -> Result<(), ExecuteError> {
         for p in self.primitives(behaviour)? {
+            if *stop.borrow() {
+                return Err(ExecuteError::Primitive { primitive: p.name(), source: PrimitiveError::Cancelled });
+            }
             let name = p.name();
             let handle = self.executor.start(p);
             let mut rx = handle.progress();
+            let cancel = handle.canceller();
             let finish = handle.finish();
             tokio::pin!(finish);
             loop {
                 tokio::select! {
+                    () = stopped(&mut stop) => {
+                        cancel.cancel();
+                        let r = (&mut finish).await;
+                        r.map_err(|source| ExecuteError::Primitive { primitive: name, source })?;
+                        return Err(ExecuteError::Primitive { primitive: name, source: PrimitiveError::Cancelled });
+                    }
                     r = &mut finish => {
                         r.map_err(|source| ExecuteError::Primitive { primitive: name, source })?;
                         progress(name, &Progress { percent: 100.0, phase: "done" });
@@ -185,5 +213,12 @@ impl MethodRunner {
             }
         }
         Ok(())
+    }
+}
+
+/// Resolves when `stop` turns true; never if its sender is gone without asking.
+async fn stopped(stop: &mut tokio::sync::watch::Receiver<bool>) {
+    if stop.wait_for(|s| *s).await.is_err() {
+        std::future::pending::<()>().await;
     }
 }

@@ -6,10 +6,13 @@ pub mod demo;
 pub mod evaluate;
 pub mod execute;
 pub mod geometry;
+pub mod monitor;
 pub mod plan;
 
 pub mod plots;
+pub mod report;
 pub mod run;
+pub mod situation;
 pub mod team_state;
 
 use std::path::Path;

@@ -127,6 +127,8 @@ fn why_unreachable(scenario: &Scenario, tree: &Tree, options: &PlanOptions) -> R
 
 /// Coordinates the agents of `tree` in-process and rates every alternative.
 pub fn plan(scenario: &Scenario, tree: &Tree, criteria: &Criteria, options: &PlanOptions) -> Result<MissionPlan, MissionError> {
+    // The plan is made on the map the vehicles start with: hidden obstacles are found on the way.
+    let scenario = &scenario.known_map();
     // One geometry for every stage, so the carried hop is planned once.
     let geometry = mission_geometry(scenario)?;
     let mut report = match taems::sim::coordinate(tree, criteria, evaluators_on(scenario, tree, options, &geometry)?, BusConfig::default()) {

@@ -92,7 +92,14 @@ fn span(values: impl Iterator<Item = f64>) -> (f64, f64) {
 
 /// x, y and z of every vehicle against time, one panel each, with the phases
 /// (take-off, land on UGV, lift, grip, turn, ...) shaded and named.
-pub fn trajectories_svg(path: &Path, tracks: &[Track], phases: &[Phase]) -> Result<(), PlotError> {
+/// A moment to mark across every panel (a fault, a replan), mission time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mark {
+    pub time_s: f64,
+    pub text: String,
+}
+
+pub fn trajectories_svg(path: &Path, tracks: &[Track], phases: &[Phase], marks: &[Mark]) -> Result<(), PlotError> {
     let t_end = tracks.iter().flat_map(|t| t.samples.last().map(|s| s.0)).chain(phases.iter().map(|p| p.end_s)).fold(1.0, f64::max);
     write_svg(path, (1100, 900), |root| {
         root.fill(&WHITE)?;
@@ -137,6 +144,15 @@ pub fn trajectories_svg(path: &Path, tracks: &[Track], phases: &[Phase]) -> Resu
                     .draw_series(LineSeries::new(t.samples.iter().map(|s| (s.0, s.1[axis])), c.stroke_width(2)))?
                     .label(t.vehicle.clone())
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            }
+            // Faults in red, replans in blue: a vertical line each, named in the top panel.
+            for (k, m) in marks.iter().enumerate() {
+                let colour = if m.text.starts_with("fault") { RED } else { BLUE };
+                chart.draw_series(std::iter::once(PathElement::new(vec![(m.time_s, lo), (m.time_s, hi)], colour.stroke_width(2))))?;
+                if axis == 0 {
+                    let y = hi - (hi - lo) * (0.05 + 0.08 * (k % 4) as f64);
+                    chart.draw_series(std::iter::once(Text::new(m.text.clone(), (m.time_s, y), ("sans-serif", 12).into_font().color(&colour))))?;
+                }
             }
             chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
         }
@@ -317,7 +333,7 @@ mod tests {
             Phase { vehicle: "uav".into(), label: "take-off".into(), start_s: 0.0, end_s: 10.0 },
             Phase { vehicle: "ugv".into(), label: "drive".into(), start_s: 5.0, end_s: 40.0 },
         ];
-        trajectories_svg(&dir.join("t.svg"), &tracks, &phases).unwrap();
+        trajectories_svg(&dir.join("t.svg"), &tracks, &phases, &[Mark { time_s: 1.0, text: "fault ugv: drive failed".into() }]).unwrap();
         map_svg(&dir.join("m.svg"), &s, &[("ugv".into(), vec![vec![[3.0, 3.0, 0.0], [26.5, 3.0, 0.0]]])], &tracks).unwrap();
         let mut sched = BTreeMap::new();
         sched.insert("uav".to_string(), vec![

@@ -1,31 +1,39 @@
 //! One vehicle's part of the valve mission, inside `companion run`: its agent
 //! coordinates with the others over the coordination link, then runs the
 //! methods the agent starts, reporting progress, until every agent is done.
-//! Meanwhile it publishes its vehicle's state on the link, and the UAV follows the
-//! UGV's deck by the state the UGV's companion publishes (see [`super::team_state`]).
+//! Meanwhile it publishes its vehicle's state on the link, the UAV follows the
+//! UGV's deck by the state the UGV's companion publishes (see [`super::team_state`]),
+//! and the [`Monitor`] watches the vehicle: a fault becomes a failed method, an excluded
+//! vehicle or a changed cost in the agent, and the team replans from where it stands
+//! (see [`super::situation`]).
 
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use anyhow::{Context, bail};
 use nalgebra::Vector3;
-use serde::{Deserialize, Serialize};
 use taems::dtc::Criteria;
-use taems::gpgp::{Agent, AgentConfig, Event, ScheduleEntry};
+use taems::gpgp::{Agent, AgentConfig, Event};
 use taems::Tree;
-use world::{VehicleKind, World};
+use tokio::sync::watch;
+use world::collision::RobotKind;
+use world::VehicleKind;
 
 use super::behaviour::Behaviour;
-use super::execute::MethodRunner;
-use super::geometry::default_plan_options;
-use super::plan::evaluator_on;
+use super::evaluate::VehicleEvaluator;
+use super::execute::{ExecuteError, MethodRunner};
+use super::geometry::{EXECUTION_CLEARANCE_M, default_plan_options};
+use super::monitor::{DRAIN_TOLERANCE, Fault, Monitor, drain_factor, gps_ok};
 use super::plots::{Phase, Track};
+use super::situation::{PlanningContext, Situation};
 use super::team_state::{self, Carriage};
-use crate::runtime::Companion;
 use crate::coordination::{AgentSession, CoordinationLink};
-use crate::primitives::DeckSource;
+use crate::primitives::{DeckSource, PrimitiveError};
+use crate::runtime::Companion;
+use crate::vehicle::{LinkState, VehicleError};
+
+pub use super::report::{FaultRecord, MissionReport, ProgressLine, ReplanRecord, emit};
 
 /// How this vehicle takes part.
 #[derive(Debug, Clone, Default)]
@@ -40,49 +48,390 @@ pub struct MissionRunOptions {
     pub timeout_s: f64,
 }
 
-/// What one vehicle's run produced (the demo joins them).
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-pub struct MissionReport {
-    pub vehicle: String,
-    pub alternative: BTreeMap<String, String>,
-    pub initial: Vec<ScheduleEntry>,
-    #[serde(rename = "final")]
-    pub final_: Vec<ScheduleEntry>,
-    /// Sum of this vehicle's planned method costs.
-    pub planned_cost: f64,
-    /// This vehicle's planned path (reference points, ENU).
-    pub planned_path: Vec<[f64; 3]>,
-    pub track: Track,
-    pub phases: Vec<Phase>,
-    /// Energy the vehicle reported at the end.
-    pub measured_energy: Option<f64>,
-    pub valve_deg: Option<f64>,
-    pub completed: bool,
-    pub error: Option<String>,
+/// A vehicle that cannot be commanded (link down, failsafe) this long is out of the mission.
+const RECOVERY_WALL: Duration = Duration::from_secs(30);
+/// How often (vehicle seconds) the battery's drain is compared with the plan's figures.
+const BATTERY_EVERY_S: f64 = 1.0;
+/// How often (vehicle seconds) the obstacle sensor looks.
+const SENSE_EVERY_S: f64 = 0.2;
+
+/// The method running now.
+struct Running {
+    label: String,
+    behaviour: Behaviour,
+    started_s: f64,
+    stop: watch::Sender<bool>,
 }
 
-/// One progress line.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct ProgressLine {
-    pub vehicle: String,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub stage: Option<String>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub method: Option<String>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub primitive: Option<String>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub percent: Option<f64>,
+/// The state of one vehicle's run besides its agent.
+struct MissionRun<'a> {
+    companion: &'a Companion,
+    name: String,
+    kind: VehicleKind,
+    sensing_range_m: f64,
+    battery_energy: f64,
+    json: bool,
+    situation: Arc<Situation>,
+    /// Costs of the current plan's methods, for the report and the battery check.
+    costs: VehicleEvaluator,
+    runner: Arc<MethodRunner>,
+    carriage: watch::Sender<Carriage>,
+    done_tx: tokio::sync::mpsc::Sender<(String, Result<(), Fault>, bool)>,
+    running: Option<Running>,
+    monitor: Monitor,
+    /// Since when the vehicle cannot be commanded, why, and whether a method was stopped for it.
+    unavailable: Option<(tokio::time::Instant, String, bool)>,
+    /// The battery's energy drawn at the start (BATTERY_STATUS.energy_consumed) and the
+    /// nominal (cost factor 1) planned energy of what is done.
+    drawn_at_start: Option<f64>,
+    /// The energy model's reading at the start (the SITL's NAMED_VALUE_FLOAT "energy"):
+    /// what the plan's figures say the vehicle has spent.
+    model_at_start: Option<f64>,
+    last_battery_check_s: f64,
+    nominal_done: f64,
+    /// A method the agent started while the vehicle could not be commanded: it starts
+    /// when the vehicle is back.
+    deferred: Option<(String, String)>,
+    /// This vehicle's methods finished so far (every epoch).
+    finished: std::collections::BTreeSet<String>,
+    last_sensed_s: f64,
+    report: MissionReport,
 }
 
-fn emit(json: bool, line: &ProgressLine) {
-    if json {
-        if let Ok(s) = serde_json::to_string(line) {
-            println!("{s}");
-        }
-    } else {
-        tracing::info!(stage = ?line.stage, method = ?line.method, primitive = ?line.primitive, percent = ?line.percent, "mission progress");
+impl MissionRun<'_> {
+    fn vehicle_time(&self) -> f64 {
+        self.companion.vehicle.snapshot().vehicle_time_s().unwrap_or(0.0)
     }
+
+    fn own_labels(&self, session: &AgentSession, pick: impl Fn(Behaviour) -> bool) -> Vec<String> {
+        let tree = session.agent().tree();
+        tree.methods_in_order()
+            .into_iter()
+            .filter(|&m| tree.agents_of(m).iter().any(|a| *a == self.name))
+            .map(|m| tree.label(m).to_string())
+            .filter(|l| Behaviour::of_label(l).is_some_and(&pick))
+            .collect()
+    }
+
+    /// This vehicle's unfinished methods that only the chosen alternative has (under the
+    /// children chosen at the tree's OR tasks), not those every alternative shares.
+    fn plan_specific_methods(&self, session: &AgentSession) -> Vec<String> {
+        let tree = session.agent().tree();
+        let own: std::collections::BTreeSet<String> = self.own_labels(session, |_| true).into_iter().collect();
+        self.report
+            .alternative
+            .values()
+            .filter_map(|child| tree.find(child))
+            .flat_map(|child| tree.methods_under(child))
+            .map(|m| tree.label(m).to_string())
+            .filter(|l| own.contains(l) && !self.finished.contains(l))
+            .collect()
+    }
+
+    /// Stops the running method (its result comes back and is ignored).
+    fn stop_running(&mut self) {
+        if let Some(r) = &self.running {
+            let _ = r.stop.send(true);
+        }
+        self.monitor.method_ended();
+    }
+
+    fn start_method(&mut self, session: &mut AgentSession, label: String, method_name: String) -> anyhow::Result<()> {
+        let Some(behaviour) = Behaviour::of_label(&label) else {
+            bail!("method `{label}` names no behaviour");
+        };
+        let now = session.now_s();
+        session.agent_mut().method_started(now, &label);
+        let (stop, stop_rx) = watch::channel(false);
+        self.running = Some(Running { label: label.clone(), behaviour, started_s: self.vehicle_time(), stop });
+        self.monitor.method_started(matches!(behaviour, Behaviour::Drive(_)));
+        self.carriage.send_replace(Carriage { carrying: matches!(behaviour, Behaviour::Carry | Behaviour::SetDown), carried: label.ends_with("_carried") });
+        emit(self.json, &ProgressLine::method(&self.name, &method_name, behaviour.phase_name(), 0.0));
+        let (runner, tx, vehicle, json) = (self.runner.clone(), self.done_tx.clone(), self.name.clone(), self.json);
+        tokio::spawn(async move {
+            let mut last = -10.0;
+            let mut report_progress = |primitive: &'static str, p: &crate::primitives::Progress| {
+                if p.percent - last >= 10.0 || p.percent >= 100.0 {
+                    last = p.percent;
+                    emit(json, &ProgressLine::method(&vehicle, &method_name, primitive, p.percent));
+                }
+            };
+            let r = runner.run(behaviour, &mut report_progress, stop_rx).await;
+            let cancelled = matches!(r, Err(ExecuteError::Primitive { source: PrimitiveError::Cancelled, .. }));
+            let r = r.map_err(|e| classify(&label, behaviour, &e));
+            let _ = tx.send((label, r, cancelled)).await;
+        });
+        Ok(())
+    }
+
+    /// The running method ended: a success goes to the agent, a failure becomes a fault.
+    fn method_done(&mut self, session: &mut AgentSession, label: String, result: Result<(), Fault>, cancelled: bool) {
+        let Some(running) = self.running.take_if(|r| r.label == label) else { return };
+        self.monitor.method_ended();
+        let end = self.vehicle_time();
+        self.report.phases.push(Phase { vehicle: self.name.clone(), label: running.behaviour.phase_name().into(), start_s: running.started_s, end_s: end });
+        self.carriage.send_replace(Carriage::default());
+        if cancelled {
+            return;
+        }
+        match result {
+            Ok(()) => {
+                let now = session.now_s();
+                session.agent_mut().method_finished(now, &label);
+                self.finished.insert(label.clone());
+                let factor = self.situation.current().cost_factor.max(1e-9);
+                self.nominal_done += self.costs.costing(&label).map_or(0.0, |c| c.energy / factor);
+                self.check_battery(session);
+            }
+            Err(fault) => {
+                let waits = matches!(fault, Fault::VehicleUnavailable { .. } | Fault::Failsafe { .. });
+                self.on_fault(session, fault);
+                // The method was stopped by it: it is planned again when the vehicle is back.
+                if let (true, Some(u)) = (waits, self.unavailable.as_mut()) {
+                    u.2 = true;
+                }
+            }
+        }
+    }
+
+    /// Records `fault`, tells the team what it means and keeps the vehicle safe.
+    fn on_fault(&mut self, session: &mut AgentSession, fault: Fault) {
+        // A vehicle already waited for fails its method too: that is the same fault.
+        if self.unavailable.is_some() && matches!(fault, Fault::VehicleUnavailable { .. } | Fault::Failsafe { .. } | Fault::MethodFailed { .. }) {
+            return;
+        }
+        let record = FaultRecord { vehicle: self.name.clone(), time_s: self.vehicle_time(), what: fault.describe(), fault: fault.clone() };
+        tracing::warn!(vehicle = %self.name, "fault: {}", record.what);
+        emit(self.json, &ProgressLine { vehicle: self.name.clone(), fault: Some(record.clone()), ..ProgressLine::default() });
+        self.report.faults.push(record);
+        let now = session.now_s();
+        // The agent names this vehicle to its peers itself.
+        let reason = fault.describe();
+        match fault {
+            Fault::DriveFailed { .. } => {
+                self.stop_running();
+                let drives = self.own_labels(session, |b| matches!(b, Behaviour::Drive(_)));
+                session.agent_mut().exclude(now, &drives, &reason);
+            }
+            // The agent says which method failed itself.
+            Fault::MethodFailed { method, why } => session.agent_mut().method_failed(now, &method, &why),
+            Fault::Failsafe { .. } | Fault::VehicleUnavailable { .. } => {
+                let interrupted = self.running.is_some();
+                self.stop_running();
+                let low = self.companion.vehicle.snapshot().battery.remaining_pct.is_some_and(|p| p <= 20.0);
+                if low {
+                    return self.on_fault(session, Fault::VehicleOut { why: "the battery is low".into() });
+                }
+                self.unavailable.get_or_insert((tokio::time::Instant::now(), reason, interrupted));
+            }
+            Fault::PlanOutOfReach { methods, .. } => {
+                self.stop_running();
+                session.agent_mut().exclude(now, &methods, &reason);
+            }
+            Fault::VehicleOut { .. } => {
+                self.stop_running();
+                self.unavailable = None;
+                let all = self.own_labels(session, |_| true);
+                session.agent_mut().exclude(now, &all, &reason);
+            }
+            Fault::BatteryDrain { factor, .. } => {
+                self.situation.set_cost_factor(factor);
+                session.agent_mut().replan(now, &reason);
+            }
+            Fault::Obstacle { blocks_path, .. } => {
+                self.refresh_runner_map();
+                if blocks_path {
+                    session.agent_mut().replan(now, &reason);
+                }
+            }
+            Fault::PeerLost { peer } => session.agent_mut().peer_lost(now, &peer, &reason),
+        }
+    }
+
+    /// The runner plans its legs on the map with every obstacle sensed so far.
+    fn refresh_runner_map(&mut self) {
+        if let Ok(ctx) = self.situation.now() {
+            self.runner = Arc::new(self.runner.with_context(&ctx));
+        }
+    }
+
+    /// New telemetry: faults, a vehicle that is back, obstacles in sensing range.
+    fn on_telemetry(&mut self, session: &mut AgentSession) {
+        let t = self.companion.vehicle.snapshot();
+        if let Some(fault) = self.monitor.observe(&t) {
+            return self.on_fault(session, fault);
+        }
+        if let Some((since, why, interrupted)) = &self.unavailable {
+            let back = t.link == LinkState::Up && t.position_m().is_some() && !t.in_failsafe() && gps_ok(&t);
+            if back {
+                let reason = format!("{}: the vehicle is back after {:.1} s ({why})", self.name, since.elapsed().as_secs_f64());
+                tracing::info!("{reason}");
+                // A stopped method is planned again from where the vehicle now is.
+                let interrupted = *interrupted;
+                self.unavailable = None;
+                if interrupted {
+                    self.deferred = None;
+                    let now = session.now_s();
+                    session.agent_mut().replan(now, &reason);
+                } else if let Some((label, name)) = self.deferred.take() {
+                    if let Err(e) = self.start_method(session, label, name) {
+                        tracing::error!("{e:#}");
+                    }
+                }
+            } else if since.elapsed() > RECOVERY_WALL {
+                let why = format!("it could not be commanded for {} s ({why})", RECOVERY_WALL.as_secs());
+                return self.on_fault(session, Fault::VehicleOut { why });
+            }
+            return;
+        }
+        let (Some(time), Some(here)) = (t.vehicle_time_s(), t.position_m()) else { return };
+        if time - self.last_battery_check_s >= BATTERY_EVERY_S {
+            self.last_battery_check_s = time;
+            self.check_battery(session);
+        }
+        if time - self.last_sensed_s < SENSE_EVERY_S {
+            return;
+        }
+        self.last_sensed_s = time;
+        let names = self.situation.sense(here, self.sensing_range_m);
+        if !names.is_empty() {
+            let blocks_path = self.blocks_remaining_path(session);
+            self.on_fault(session, Fault::Obstacle { names, blocks_path });
+        }
+    }
+
+    /// Whether a motion this vehicle still has to make crosses an obstacle sensed so far.
+    fn blocks_remaining_path(&mut self, session: &AgentSession) -> bool {
+        let Ok(ctx) = self.situation.now() else { return false };
+        let robot = match self.kind {
+            VehicleKind::Multicopter => RobotKind::Uav,
+            VehicleKind::Ugv => RobotKind::UgvWithRider,
+        };
+        let Ok(robot) = ctx.world.robot(robot) else { return false };
+        let left: Vec<String> = session.agent().schedule().into_iter().map(|e| e.label).filter(|l| !self.finished.contains(l)).collect();
+        let here = self.companion.vehicle.snapshot().position_m();
+        left.iter().filter_map(|l| self.costs.costing(l).and_then(|c| c.motion.clone())).any(|m| {
+            // Only what is ahead: a drive's path from the point nearest to the vehicle on.
+            let from = here.map_or(0, |h| nearest(&m.waypoints, h));
+            !ctx.world.path_valid(robot, &m.waypoints[from..], EXECUTION_CLEARANCE_M * 0.5)
+        })
+    }
+
+    /// A battery draining faster than planned makes every motion of this vehicle dearer, and
+    /// the team replans on that; one that will not last what is left takes the vehicle out.
+    fn check_battery(&mut self, session: &mut AgentSession) {
+        let t = self.companion.vehicle.snapshot();
+        let (Some(start), Some(now)) = (self.drawn_at_start, battery_drawn(&t)) else { return };
+        // What the energy figures say it should have drawn: the energy model's reading where
+        // the autopilot gives one, else the planned energy of the methods done.
+        let expected = match (self.model_at_start, t.energy) {
+            (Some(a), Some(b)) => b - a,
+            _ => self.nominal_done,
+        };
+        let Some(factor) = drain_factor(now - start, expected) else { return };
+        if factor > self.situation.cost_factor() * DRAIN_TOLERANCE {
+            let remaining_pct = t.battery.remaining_pct;
+            // The next look measures from here, on the new rate alone.
+            self.drawn_at_start = Some(now);
+            self.model_at_start = t.energy;
+            self.nominal_done = 0.0;
+            self.on_fault(session, Fault::BatteryDrain { factor, remaining_pct });
+        } else if let Some(pct) = t.battery.remaining_pct {
+            let left: f64 = session.agent().schedule().iter().filter(|e| !self.finished.contains(&e.label)).filter_map(|e| self.costs.costing(&e.label).map(|c| c.energy)).sum();
+            if pct / 100.0 * self.battery_energy < left {
+                let why = format!("the battery ({pct:.0}% of {:.0}) will not last the {left:.0} the plan still needs", self.battery_energy);
+                // This plan is out of reach; another alternative may not be.
+                let own = self.plan_specific_methods(session);
+                if own.is_empty() {
+                    self.on_fault(session, Fault::VehicleOut { why });
+                } else {
+                    self.on_fault(session, Fault::PlanOutOfReach { methods: own, why });
+                }
+            }
+        }
+    }
+
+    fn on_event(&mut self, session: &mut AgentSession, event: Event) -> Option<anyhow::Result<()>> {
+        match event {
+            Event::StageEntered(stage) => emit(self.json, &ProgressLine::stage(&self.name, format!("{stage:?}"))),
+            Event::InitialSchedule(entries) => {
+                if self.report.initial.is_empty() {
+                    self.report.initial = entries;
+                }
+            }
+            Event::FinalSchedule { entries, alternative, epoch } => {
+                let ctx = self.situation.current();
+                self.costs.adopt_current();
+                self.runner = Arc::new(self.runner.with_context(&ctx));
+                let alternative: std::collections::BTreeMap<String, String> = alternative.into_iter().collect();
+                // (+ 0.0: an empty sum of f64 is -0.0.)
+                let cost_left = entries.iter().filter(|e| !self.finished.contains(&e.label)).filter_map(|e| self.costs.costing(&e.label).map(|c| c.energy)).sum::<f64>() + 0.0;
+                if epoch == 0 {
+                    self.report.planned_cost = entries.iter().filter_map(|e| self.costs.costing(&e.label).map(|c| c.energy)).sum();
+                    self.report.planned_path = entries.iter().filter_map(|e| self.costs.costing(&e.label).and_then(|c| c.motion.clone())).flat_map(|m| m.waypoints).map(|p| [p.x, p.y, p.z]).collect();
+                    tracing::info!(alternative = ?alternative, planned_cost = self.report.planned_cost, "final schedule agreed");
+                } else if let Some(r) = self.report.replans.iter_mut().rev().find(|r| r.epoch == epoch) {
+                    r.to = Some(alternative.clone());
+                    r.planned_cost_left = Some(cost_left);
+                    r.agreed_after_s = Some((self.companion.vehicle.snapshot().vehicle_time_s().unwrap_or(r.time_s) - r.time_s).max(0.0));
+                    let line = ProgressLine { vehicle: self.name.clone(), replan: Some(r.clone()), ..ProgressLine::default() };
+                    emit(self.json, &line);
+                }
+                self.report.final_ = entries;
+                self.report.alternative = alternative;
+            }
+            Event::Replanning { epoch, reason, excluded } => {
+                self.stop_running();
+                self.deferred = None;
+                let record = ReplanRecord { epoch, time_s: self.vehicle_time(), reason, excluded, from: self.report.alternative.clone(), ..ReplanRecord::default() };
+                emit(self.json, &ProgressLine { vehicle: self.name.clone(), replan: Some(record.clone()), ..ProgressLine::default() });
+                self.report.replans.push(record);
+            }
+            Event::Rescheduled(entries) => tracing::debug!(?entries, "rescheduled"),
+            Event::StartMethod { label, name, .. } if self.unavailable.is_some() => {
+                tracing::warn!(method = %label, "the vehicle cannot be commanded now: the method starts when it is back");
+                self.deferred = Some((label, name));
+            }
+            Event::StartMethod { label, name, .. } => {
+                if let Err(e) = self.start_method(session, label, name) {
+                    return Some(Err(e));
+                }
+            }
+            Event::CommitmentMissed { from, to, promised_s } => tracing::warn!(%from, %to, promised_s, "a commitment was missed; schedules adjusted"),
+            Event::PeerProgress { agent, label, finished, .. } => tracing::debug!(%agent, %label, finished, "peer progress"),
+            Event::OwnPartDone => emit(self.json, &ProgressLine::stage(&self.name, "OwnPartDone")),
+            Event::Completed => return Some(Ok(())),
+            Event::Failed(f) => return Some(Err(anyhow::anyhow!("coordination failed: {f}"))),
+        }
+        None
+    }
+}
+
+/// What the error of method `label` means for the mission.
+fn classify(label: &str, behaviour: Behaviour, e: &ExecuteError) -> Fault {
+    let why = e.to_string();
+    match e {
+        ExecuteError::NoPosition => Fault::VehicleUnavailable { why },
+        ExecuteError::Primitive { source, .. } => match source {
+            PrimitiveError::Vehicle(VehicleError::LinkLost | VehicleError::Closed) => Fault::VehicleUnavailable { why },
+            PrimitiveError::Stalled { .. } if matches!(behaviour, Behaviour::Drive(_)) => Fault::DriveFailed { why },
+            PrimitiveError::Crashed(_) => Fault::VehicleOut { why },
+            _ => Fault::MethodFailed { method: label.to_string(), why },
+        },
+        _ => Fault::MethodFailed { method: label.to_string(), why },
+    }
+}
+
+/// The energy the battery has given so far (BATTERY_STATUS.energy_consumed; the scenario's
+/// energy units are hectojoules on our SITL).
+fn battery_drawn(t: &crate::vehicle::Telemetry) -> Option<f64> {
+    t.battery.energy_consumed_hj.map(f64::from)
+}
+
+/// The index of the waypoint of `path` nearest to `p`.
+fn nearest(path: &[Vector3<f64>], p: Vector3<f64>) -> usize {
+    let d = |i: &usize| (path[*i] - p).norm();
+    (0..path.len()).min_by(|a, b| d(a).total_cmp(&d(b))).unwrap_or(0).min(path.len().saturating_sub(2))
 }
 
 /// Takes part in the mission until every agent is done (or it fails). `deck` (e.g. from
@@ -97,24 +446,21 @@ pub async fn run_mission(
     options: MissionRunOptions,
 ) -> anyhow::Result<MissionReport> {
     let name = companion.vehicle_name.clone();
-    let scenario = companion.scenario.clone();
-    let spec = scenario.vehicle(&name).context("the vehicle is not in the scenario")?.clone();
+    let full = companion.scenario.clone();
+    let spec = full.vehicle(&name).context("the vehicle is not in the scenario")?.clone();
     let position = wait_position(companion).await?;
-    // The planners' reference point: the UAV's centre, the UGV's floor point.
-    let reference = match spec.kind {
-        VehicleKind::Multicopter => position + Vector3::new(0.0, 0.0, spec.radius),
-        VehicleKind::Ugv => Vector3::new(position.x, position.y, 0.0),
-    };
     let plan_options = default_plan_options();
-    let geometry = super::plan::mission_geometry(&scenario)?;
-    let evaluator = evaluator_on(&scenario, &name, reference, &plan_options, &geometry);
-    let mut costs = evaluator_on(&scenario, &name, reference, &plan_options, &geometry);
+    // The map the companion starts from leaves out what its sensor has not seen yet.
+    let first = PlanningContext::new(full.known_map(), &name, position, 1.0)?;
+    let situation = Arc::new(Situation::new(&name, full.clone(), first, companion.vehicle.telemetry(), Some(link.peer_states())));
+    let evaluator = VehicleEvaluator::live(&name, plan_options.clone(), situation.clone());
+    let costs = VehicleEvaluator::live(&name, plan_options.clone(), situation.clone());
     // The coordination link retransmits itself; the agent only backs it up.
     let agent_config = AgentConfig { retransmit_s: 1.0, ..AgentConfig::default() };
     let agent = Agent::new(&name, tree, criteria, Box::new(evaluator), agent_config).map_err(|e| anyhow::anyhow!("agent {name}: {e}"))?;
-    let (carriage_tx, carriage_rx) = tokio::sync::watch::channel(Carriage::default());
+    let (carriage_tx, carriage_rx) = watch::channel(Carriage::default());
     let publisher = team_state::spawn_publisher(companion.vehicle.telemetry(), carriage_rx, link.state_publisher());
-    let deck = match (deck, spec.kind, scenario.first_of_kind(VehicleKind::Ugv)) {
+    let deck = match (deck, spec.kind, full.first_of_kind(VehicleKind::Ugv)) {
         (Some(d), _, _) => Some(d),
         (None, VehicleKind::Multicopter, Some(ugv)) => {
             tracing::info!(ugv = %ugv.name, "following the UGV's deck by the state its companion publishes");
@@ -129,72 +475,55 @@ pub async fn run_mission(
 
     // The runner shares the evaluators' geometry: the carried hop it flies is the
     // one they priced, and it is not planned again while the vehicles wait.
-    let world = World::new(&scenario);
-    let runner = Arc::new(MethodRunner { world, geometry, options: plan_options, executor: companion.executor.clone(), deck });
-    let mut report = MissionReport { vehicle: name.clone(), ..MissionReport::default() };
+    let ctx = situation.current();
+    let runner = Arc::new(MethodRunner { world: ctx.world.clone(), geometry: ctx.geometry.clone(), options: plan_options, executor: companion.executor.clone(), deck: deck.clone() });
     let track = Arc::new(Mutex::new(Track { vehicle: name.clone(), samples: Vec::new() }));
     let sampler = tokio::spawn(sample_track(companion.vehicle.clone(), track.clone()));
-
-    let (done_tx, mut done_rx) = tokio::sync::mpsc::channel::<(String, Result<(), String>)>(4);
-    let mut running: Option<(String, Behaviour, f64)> = None;
+    let (done_tx, mut done_rx) = tokio::sync::mpsc::channel(4);
+    let mut run = MissionRun {
+        companion,
+        name: name.clone(),
+        kind: spec.kind,
+        sensing_range_m: spec.sensing_range_m,
+        battery_energy: spec.battery_energy,
+        json: options.progress_json,
+        situation,
+        costs,
+        runner,
+        carriage: carriage_tx,
+        done_tx,
+        running: None,
+        monitor: Monitor::default(),
+        unavailable: None,
+        drawn_at_start: battery_drawn(&companion.vehicle.snapshot()),
+        model_at_start: companion.vehicle.snapshot().energy,
+        last_battery_check_s: f64::NEG_INFINITY,
+        nominal_done: 0.0,
+        deferred: None,
+        finished: Default::default(),
+        last_sensed_s: f64::NEG_INFINITY,
+        report: MissionReport { vehicle: name.clone(), ..MissionReport::default() },
+    };
+    let mut telemetry = companion.vehicle.telemetry();
     let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(options.timeout_s.max(1.0));
-    let vehicle_time = |c: &Companion| c.vehicle.snapshot().vehicle_time_s().unwrap_or(0.0);
     let outcome: anyhow::Result<()> = loop {
         tokio::select! {
             _ = tokio::time::sleep_until(deadline) => break Err(anyhow::anyhow!("the mission did not finish within {:.0} s", options.timeout_s)),
             finished = done_rx.recv() => {
-                let Some((label, result)) = finished else { break Err(anyhow::anyhow!("method runner stopped")) };
-                let (_, behaviour, started) = running.take().unwrap_or((label.clone(), Behaviour::StandStill, vehicle_time(companion)));
-                report.phases.push(Phase { vehicle: name.clone(), label: behaviour.phase_name().into(), start_s: started, end_s: vehicle_time(companion) });
-                if let Err(e) = result {
-                    let now = session.now_s();
-                    session.agent_mut().abort(now, &format!("{name}: {label} failed: {e}"));
-                    break Err(anyhow::anyhow!("{label} failed: {e}"));
+                let Some((label, result, cancelled)) = finished else { break Err(anyhow::anyhow!("method runner stopped")) };
+                run.method_done(&mut session, label, result, cancelled);
+            }
+            changed = telemetry.changed() => {
+                if changed.is_err() {
+                    break Err(anyhow::anyhow!("the vehicle driver stopped"));
                 }
-                carriage_tx.send_replace(Carriage::default());
-                let now = session.now_s();
-                session.agent_mut().method_finished(now, &label);
+                telemetry.borrow_and_update();
+                run.on_telemetry(&mut session);
             }
             event = session.next_event() => {
                 let event = match event { Ok(e) => e, Err(e) => break Err(e.into()) };
-                match event {
-                    Event::StageEntered(stage) => emit(options.progress_json, &ProgressLine { vehicle: name.clone(), stage: Some(format!("{stage:?}")), method: None, primitive: None, percent: None }),
-                    Event::InitialSchedule(entries) => report.initial = entries,
-                    Event::FinalSchedule { entries, alternative } => {
-                        report.planned_cost = entries.iter().filter_map(|e| costs.costing(&e.label).map(|c| c.energy)).sum();
-                        report.planned_path = entries.iter().filter_map(|e| costs.costing(&e.label).and_then(|c| c.motion.clone())).flat_map(|m| m.waypoints).map(|p| [p.x, p.y, p.z]).collect();
-                        report.final_ = entries;
-                        report.alternative = alternative.into_iter().collect();
-                        tracing::info!(alternative = ?report.alternative, planned_cost = report.planned_cost, "final schedule agreed");
-                    }
-                    Event::Rescheduled(entries) => tracing::debug!(?entries, "rescheduled"),
-                    Event::StartMethod { label, name: method_name, .. } => {
-                        let Some(behaviour) = Behaviour::of_label(&label) else {
-                            break Err(anyhow::anyhow!("method `{label}` names no behaviour"));
-                        };
-                        let now = session.now_s();
-                        session.agent_mut().method_started(now, &label);
-                        running = Some((label.clone(), behaviour, vehicle_time(companion)));
-                        carriage_tx.send_replace(Carriage { carrying: matches!(behaviour, Behaviour::Carry | Behaviour::SetDown), carried: label.ends_with("_carried") });
-                        emit(options.progress_json, &ProgressLine { vehicle: name.clone(), stage: None, method: Some(method_name.clone()), primitive: Some(behaviour.phase_name().into()), percent: Some(0.0) });
-                        let (runner, tx, vehicle, json) = (runner.clone(), done_tx.clone(), name.clone(), options.progress_json);
-                        tokio::spawn(async move {
-                            let mut last = -10.0;
-                            let mut report_progress = |primitive: &'static str, p: &crate::primitives::Progress| {
-                                if p.percent - last >= 10.0 || p.percent >= 100.0 {
-                                    last = p.percent;
-                                    emit(json, &ProgressLine { vehicle: vehicle.clone(), stage: None, method: Some(method_name.clone()), primitive: Some(primitive.into()), percent: Some(p.percent) });
-                                }
-                            };
-                            let r = runner.run(behaviour, &mut report_progress).await.map_err(|e| e.to_string());
-                            let _ = tx.send((label, r)).await;
-                        });
-                    }
-                    Event::CommitmentMissed { from, to, promised_s } => tracing::warn!(%from, %to, promised_s, "a commitment was missed; schedules adjusted"),
-                    Event::PeerProgress { agent, label, finished, .. } => tracing::debug!(%agent, %label, finished, "peer progress"),
-                    Event::OwnPartDone => emit(options.progress_json, &ProgressLine { vehicle: name.clone(), stage: Some("OwnPartDone".into()), method: None, primitive: None, percent: None }),
-                    Event::Completed => break Ok(()),
-                    Event::Failed(f) => break Err(anyhow::anyhow!("coordination failed: {f}")),
+                if let Some(end) = run.on_event(&mut session, event) {
+                    break end;
                 }
             }
         }
@@ -203,6 +532,7 @@ pub async fn run_mission(
     let _ = session.link().flush(Duration::from_secs(2)).await;
     sampler.abort();
     publisher.abort();
+    let mut report = std::mem::take(&mut run.report);
     let t = companion.vehicle.snapshot();
     report.track = track.lock().map(|t| t.clone()).unwrap_or_default();
     report.measured_energy = t.energy;
@@ -210,11 +540,14 @@ pub async fn run_mission(
     report.completed = outcome.is_ok();
     if let Err(e) = &outcome {
         report.error = Some(format!("{e:#}"));
-        if let Err(e) = companion.vehicle.action().hold().await {
+        run.stop_running();
+        if t.in_failsafe() {
+            tracing::warn!("the autopilot's failsafe acts: leaving the vehicle to it");
+        } else if let Err(e) = companion.vehicle.action().hold().await {
             tracing::error!("could not hold the vehicle: {e}");
         }
     }
-    emit(options.progress_json, &ProgressLine { vehicle: name.clone(), stage: Some(if report.completed { "Done".into() } else { "Failed".into() }), method: None, primitive: None, percent: None });
+    emit(options.progress_json, &ProgressLine::stage(&name, if report.completed { "Done" } else { "Failed" }));
     if let Some(path) = &options.report {
         let json = serde_json::to_string_pretty(&report)?;
         let tmp = path.with_extension("json.part");

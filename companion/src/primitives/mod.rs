@@ -145,6 +145,16 @@ pub struct Executor {
     safety: SafetyPolicy,
 }
 
+/// Cancels a running primitive (see [`PrimitiveHandle::canceller`]).
+#[derive(Clone)]
+pub struct Canceller(watch::Sender<bool>);
+
+impl Canceller {
+    pub fn cancel(&self) {
+        let _ = self.0.send(true);
+    }
+}
+
 /// A running primitive.
 pub struct PrimitiveHandle {
     progress: watch::Receiver<Progress>,
@@ -160,6 +170,10 @@ impl PrimitiveHandle {
     /// Asks the primitive to stop; it then makes the vehicle safe and ends `Cancelled`.
     pub fn cancel(&self) {
         let _ = self.cancel.send(true);
+    }
+    /// A switch that cancels the primitive, kept while [`PrimitiveHandle::finish`] is awaited.
+    pub fn canceller(&self) -> Canceller {
+        Canceller(self.cancel.clone())
     }
     /// Waits for the result.
     pub async fn finish(self) -> Result<PrimitiveReport, PrimitiveError> {
@@ -320,6 +334,11 @@ async fn make_safe(vehicle: &Vehicle, land: bool) {
     let t = vehicle.snapshot();
     if t.link != LinkState::Up {
         tracing::warn!("link to the autopilot is down: nothing can be commanded; the autopilot's failsafe applies");
+        return;
+    }
+    if t.in_failsafe() {
+        // Commanding a hold now would cancel the autopilot's own failsafe action.
+        tracing::warn!(mode = ?t.mode, "the autopilot's failsafe acts: leaving the vehicle to it");
         return;
     }
     let flying = matches!(t.landed, LandedState::InAir | LandedState::TakingOff | LandedState::Landing);

@@ -9,7 +9,7 @@
 //! [`Telemetry::world_to_local_ned`] for the targets sent to it.
 
 use mavlink::dialects::ardupilotmega::{
-    MavAutopilot, MavLandedState, MavMessage, MavModeFlag, MavSeverity, MavType,
+    MavAutopilot, MavLandedState, MavMessage, MavModeFlag, MavSeverity, MavState, MavSysStatusSensor, MavType,
 };
 use nalgebra::Vector3;
 use world::frame::{self, LocalFrame};
@@ -139,6 +139,12 @@ pub struct Telemetry {
     pub time_boot_ms: Option<u32>,
     /// Messages from the autopilot so far.
     pub messages: u64,
+    /// HEARTBEAT system_status: ArduPilot reports CRITICAL while a failsafe acts.
+    pub system_status: Option<MavState>,
+    /// SYS_STATUS sensors present, enabled and not healthy (e.g. the motor outputs of a dead drive).
+    pub unhealthy: MavSysStatusSensor,
+    /// GPS_RAW_INT fix_type (0–1: no fix, 3: 3D).
+    pub gps_fix_type: Option<u8>,
 }
 
 impl Telemetry {
@@ -175,6 +181,17 @@ impl Telemetry {
     pub fn local_ned_to_world(&self, ned_m: [f32; 3]) -> Option<Vector3<f64>> {
         self.frame.map(|f| f.ned_f32_to_world(ned_m))
     }
+    /// Whether the autopilot says a failsafe acts (system_status CRITICAL or EMERGENCY):
+    /// it flies on its own then, and the companion must not command it.
+    pub fn in_failsafe(&self) -> bool {
+        matches!(self.system_status, Some(MavState::MAV_STATE_CRITICAL | MavState::MAV_STATE_EMERGENCY))
+    }
+
+    /// Whether the autopilot reports its motor outputs (a UGV's drive) unhealthy.
+    pub fn drive_unhealthy(&self) -> bool {
+        self.unhealthy.contains(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+    }
+
     /// Vehicle time in seconds, if known.
     pub fn vehicle_time_s(&self) -> Option<f64> {
         self.time_boot_ms.map(|t| t as f64 / 1000.0)
@@ -196,6 +213,7 @@ impl Telemetry {
                 self.armed = h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
                 self.custom_mode = Some(h.custom_mode);
                 self.mode = mode_name(h.custom_mode);
+                self.system_status = Some(h.system_status);
             }
             MavMessage::LOCAL_POSITION_NED(p) => {
                 self.saw_time(p.time_boot_ms);
@@ -228,6 +246,8 @@ impl Telemetry {
             }
             MavMessage::EXTENDED_SYS_STATE(s) => self.landed = s.landed_state.into(),
             MavMessage::SYS_STATUS(s) => {
+                let watched = s.onboard_control_sensors_present & s.onboard_control_sensors_enabled;
+                self.unhealthy = watched & !s.onboard_control_sensors_health;
                 if s.voltage_battery != u16::MAX {
                     self.battery.voltage_v = Some(s.voltage_battery as f64 / 1000.0);
                 }
@@ -252,6 +272,7 @@ impl Telemetry {
                 }
             }
             MavMessage::SYSTEM_TIME(t) => self.saw_time(t.time_boot_ms),
+            MavMessage::GPS_RAW_INT(g) => self.gps_fix_type = Some(g.fix_type as u8),
             _ => return false,
         }
         true

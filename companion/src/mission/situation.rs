@@ -1,0 +1,144 @@
+//! Where the team stands now, for replanning: the map this vehicle knows (the scenario's
+//! obstacles without the hidden ones, plus those its sensor has seen), every vehicle at
+//! its current position (this one from its telemetry, the others from the states their
+//! companions publish), and how much dearer than planned this vehicle's motions have
+//! turned out (a battery that drains faster).
+//!
+//! A replan plans on [`Situation::now`] exactly as the first plan planned on the scenario:
+//! the same mission geometry, rebuilt from the vehicles' current positions.
+
+use std::collections::BTreeSet;
+use std::sync::{Arc, Mutex, PoisonError};
+
+use nalgebra::Vector3;
+use tokio::sync::watch;
+use world::{Scenario, VehicleKind, World};
+
+use super::geometry::MissionGeometry;
+use super::MissionError;
+use crate::coordination::{PeerStates, STALE_AFTER};
+use crate::vehicle::Telemetry;
+
+/// What one plan is made on.
+#[derive(Debug, Clone)]
+pub struct PlanningContext {
+    /// The map with the vehicles where they were when it was made.
+    pub scenario: Scenario,
+    pub world: Arc<World>,
+    pub geometry: MissionGeometry,
+    /// This vehicle's planning reference point (the UAV's centre, the UGV's floor point).
+    pub position: Vector3<f64>,
+    /// This vehicle's motions cost this many times what the energy figures say.
+    pub cost_factor: f64,
+}
+
+impl PlanningContext {
+    /// The context of the first plan: the vehicles at their scenario starts, or `position`
+    /// (autopilot point) for this vehicle.
+    pub fn new(scenario: Scenario, vehicle: &str, position: Vector3<f64>, cost_factor: f64) -> Result<PlanningContext, MissionError> {
+        let world = Arc::new(World::new(&scenario));
+        let geometry = MissionGeometry::new(&scenario, &world)?;
+        let position = reference_point(&scenario, vehicle, position);
+        Ok(PlanningContext { scenario, world, geometry, position, cost_factor })
+    }
+}
+
+/// The planners' reference point of `vehicle` standing at `at` (the point it stands on).
+pub fn reference_point(scenario: &Scenario, vehicle: &str, at: Vector3<f64>) -> Vector3<f64> {
+    match scenario.vehicle(vehicle).map(|v| (v.kind, v.radius)) {
+        Some((VehicleKind::Multicopter, radius)) => at + Vector3::new(0.0, 0.0, radius),
+        _ => Vector3::new(at.x, at.y, 0.0),
+    }
+}
+
+/// The live sources a replan reads.
+pub struct Situation {
+    vehicle: String,
+    /// The scenario as the companion was given it (hidden obstacles included: they stand
+    /// for what the vehicle's obstacle sensor would find).
+    full: Scenario,
+    sensed: Mutex<BTreeSet<String>>,
+    cost_factor: Mutex<f64>,
+    telemetry: watch::Receiver<Telemetry>,
+    peers: Option<watch::Receiver<PeerStates>>,
+    current: Mutex<Arc<PlanningContext>>,
+}
+
+impl Situation {
+    /// The situation of `vehicle`, whose first plan is `first`.
+    pub fn new(vehicle: &str, full: Scenario, first: PlanningContext, telemetry: watch::Receiver<Telemetry>, peers: Option<watch::Receiver<PeerStates>>) -> Situation {
+        Situation {
+            vehicle: vehicle.to_string(),
+            full,
+            sensed: Mutex::new(BTreeSet::new()),
+            cost_factor: Mutex::new(first.cost_factor),
+            telemetry,
+            peers,
+            current: Mutex::new(Arc::new(first)),
+        }
+    }
+
+    /// The context the current plan was made on.
+    pub fn current(&self) -> Arc<PlanningContext> {
+        self.current.lock().unwrap_or_else(PoisonError::into_inner).clone()
+    }
+
+    /// Makes a new context from where everyone stands now and keeps it as the current one;
+    /// if that cannot be made (no position), the current one stays.
+    pub fn refresh(&self) -> Arc<PlanningContext> {
+        match self.now() {
+            Ok(ctx) => {
+                let ctx = Arc::new(ctx);
+                *self.current.lock().unwrap_or_else(PoisonError::into_inner) = ctx.clone();
+                ctx
+            }
+            Err(e) => {
+                tracing::warn!("replanning on the previous situation: {e}");
+                self.current()
+            }
+        }
+    }
+
+    /// Records that this vehicle's motions cost `factor` times what was planned.
+    pub fn set_cost_factor(&self, factor: f64) {
+        *self.cost_factor.lock().unwrap_or_else(PoisonError::into_inner) = factor;
+    }
+
+    pub fn cost_factor(&self) -> f64 {
+        *self.cost_factor.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// Hidden obstacles within `range_m` of `at` not seen before; they join the map.
+    pub fn sense(&self, at: Vector3<f64>, range_m: f64) -> Vec<String> {
+        let mut sensed = self.sensed.lock().unwrap_or_else(PoisonError::into_inner);
+        let new: Vec<String> = self
+            .full
+            .obstacles
+            .iter()
+            .filter(|o| self.full.is_hidden(&o.name) && !sensed.contains(&o.name) && o.shape.distance(at) <= range_m)
+            .map(|o| o.name.clone())
+            .collect();
+        sensed.extend(new.iter().cloned());
+        new
+    }
+
+    /// The obstacles sensed so far.
+    pub fn sensed(&self) -> Vec<String> {
+        self.sensed.lock().unwrap_or_else(PoisonError::into_inner).iter().cloned().collect()
+    }
+
+    /// The context of now: the known map and what was sensed, every vehicle where it is.
+    pub fn now(&self) -> Result<PlanningContext, MissionError> {
+        let mut scenario = self.full.with_sensed(&self.sensed());
+        let own = self.telemetry.borrow().position_m().ok_or_else(|| MissionError::Coordination("the vehicle's position is unknown".into()))?;
+        let peers = self.peers.as_ref().map(|p| p.borrow().clone()).unwrap_or_default();
+        for v in &mut scenario.vehicles {
+            if v.name == self.vehicle {
+                v.start = own;
+            } else if let Some(p) = peers.get(&v.name).filter(|p| p.arrived.elapsed() <= STALE_AFTER * 4).and_then(|p| p.state.position_m) {
+                v.start = p;
+            }
+        }
+        PlanningContext::new(scenario, &self.vehicle, own, self.cost_factor())
+    }
+}
