@@ -104,6 +104,15 @@ fn the_ugv_drive_fails_with_the_uav_on_its_deck_and_the_uav_flies_on_alone() {
 }
 
 #[test]
+fn the_ugv_drive_fails_on_the_way_to_the_lift_and_the_uav_flies_alone() {
+    // Carrying made cheap: the plan is ride and lift; the UAV rides from about 10 s.
+    let args = ["--set", "uav.energy_per_m_carrying=20", "--fault", "drive:ugv@20"];
+    let s = check("drive-lift", &args, (43260, 41900), Expect::TurnedAfterReplan);
+    assert_eq!(s["alternative"]["reach_valve"], "ride_and_lift", "{s}");
+    assert_eq!(s["final_alternative"]["reach_valve"], "fly_alone", "{s}");
+}
+
+#[test]
 fn the_gripper_fails_and_the_mission_ends_clearly() {
     check("grip-early", &["--fault", "grip:uav@0"], (41960, 41640), Expect::CleanFailure);
 }

@@ -80,25 +80,7 @@ impl Harness {
     }
 
     pub fn command(&mut self, vehicle: usize, command: MavCmd, p: [f32; 7]) -> u8 {
-        self.acks.clear();
-        self.send(
-            vehicle,
-            MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-                param1: p[0],
-                param2: p[1],
-                param3: p[2],
-                param4: p[3],
-                param5: p[4],
-                param6: p[5],
-                param7: p[6],
-                command,
-                target_system: vehicle as u8 + 1,
-                target_component: 1,
-                confirmation: 0,
-            }),
-        );
-        let ack = self.acks.iter().find(|a| a.1 == command as u16).copied();
-        ack.map(|a| a.2).unwrap_or_else(|| panic!("no ack for {command:?}"))
+        self.try_command(vehicle, command, p).unwrap_or_else(|| panic!("no ack for {command:?}"))
     }
 
     /// A command that may go unanswered (a dropped link): its result, if any.
