@@ -336,7 +336,8 @@ impl MissionRun<'_> {
             self.model_at_start = t.energy;
             self.nominal_done = 0.0;
             self.on_fault(session, Fault::BatteryDrain { factor, remaining_pct });
-        } else if let Some(pct) = t.battery.remaining_pct {
+        } else if let (None, Some(pct)) = (&self.running, t.battery.remaining_pct) {
+            // Between methods only: a running method's cost is partly spent already.
             let left: f64 = session.agent().schedule().iter().filter(|e| !self.finished.contains(&e.label)).filter_map(|e| self.costs.costing(&e.label).map(|c| c.energy)).sum();
             if pct / 100.0 * self.battery_energy < left {
                 let why = format!("the battery ({pct:.0}% of {:.0}) will not last the {left:.0} the plan still needs", self.battery_energy);
