@@ -111,7 +111,7 @@ impl MethodRunner {
             // take_off_path starts with a vertical climb when the UAV is low; a take-off
             // command only when it also stands (a replan can find it low in the air).
             let climbs = path.len() >= 2 && (path[1].xy() - path[0].xy()).norm() < 1e-9 && path[1].z > path[0].z;
-            let airborne = matches!(self.executor.vehicle().snapshot().landed, crate::vehicle::LandedState::InAir | crate::vehicle::LandedState::TakingOff);
+            let airborne = matches!(self.executor.vehicle().snapshot().landed, crate::vehicle::LandedState::InAir | crate::vehicle::LandedState::TakingOff | crate::vehicle::LandedState::Landing);
             if climbs && !airborne {
                 let altitude_m = path[1].z - self.centre_offset().z;
                 Ok(vec![Primitive::TakeOff { altitude_m }, Primitive::FlyPath { path: self.uav_setpoints(&path[1..]) }])
