@@ -361,6 +361,8 @@ fn write_outputs(cfg: &DemoConfig, staging: &Path, scenario: &Scenario, plan: &M
     plots::trajectories_svg(&staging.join("trajectories.svg"), &tracks, &phases, &marks)?;
     let planned: Vec<(String, Vec<super::plan::Leg>)> = plan.paths.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
     plots::map_svg(&staging.join("map.svg"), scenario, &planned, &tracks)?;
+    let replay = super::replay::Replay { scenario, tracks: &tracks, phases: &phases, marks: &marks, planned: &planned, duration_s: Some(summary.mission_time_s) };
+    super::replay::write_replay(&staging.join("replay.html"), &replay)?;
     let schedules: BTreeMap<String, Vec<Slot>> = plan
         .report
         .final_
@@ -370,7 +372,7 @@ fn write_outputs(cfg: &DemoConfig, staging: &Path, scenario: &Scenario, plan: &M
     let title = format!("Final schedules: {}", describe_alternative(&plan.report.alternative));
     plots::schedule_svg(&staging.join("schedule.svg"), &title, &schedules)?;
     std::fs::write(staging.join("summary.json"), serde_json::to_string_pretty(summary)?)?;
-    let mut files = vec!["summary.json".to_string(), "trajectories.svg".into(), "map.svg".into(), "schedule.svg".into()];
+    let mut files = vec!["summary.json".to_string(), "trajectories.svg".into(), "map.svg".into(), "schedule.svg".into(), "replay.html".into()];
     for v in &scenario.vehicles {
         files.push(format!("{}.tlog", v.name));
         files.push(format!("{}.json", v.name));

@@ -10,10 +10,12 @@ pub mod monitor;
 pub mod plan;
 
 pub mod plots;
+pub mod replay;
 pub mod report;
 pub mod run;
 pub mod situation;
 pub mod team_state;
+pub mod transfer;
 
 use std::path::Path;
 
