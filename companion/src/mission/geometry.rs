@@ -6,10 +6,10 @@
 //! UGV's footprint centre on the floor.
 
 use nalgebra::Vector3;
-use world::collision::RobotKind;
-use world::lift::{carry_point_over, first_obstacle_on_line};
+use world::lift::carry_point_over;
 use world::{PlanError, PlanOptions, Scenario, Vehicle, VehicleKind, World};
 
+use super::transfer::{self, Transfer};
 use crate::primitives::LINE_UP_ABOVE_DECK_M;
 
 /// Distance the mission keeps from obstacles beyond the bodies themselves, so
@@ -34,12 +34,13 @@ pub struct MissionGeometry {
     pub deck_offset: Vector3<f64>,
     pub grip_point: Vector3<f64>,
     pub ugv_goal: Vector3<f64>,
-    /// Where the UGV's straight way to its goal is first blocked, if it is.
+    /// Where the UGV is lifted over an obstacle, if its straight way to its goal is blocked.
     pub lift: Option<Lift>,
 }
 
-/// The ride-and-lift manoeuvre's points (the paper's rule: in front of the first
-/// obstacle on the UGV's straight way).
+/// The ride-and-lift manoeuvre's points: the cheapest feasible transfer among
+/// bounded candidates, the paper's rule (in front of the first obstacle on the
+/// UGV's straight way) being one and winning ties (see [`transfer`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Lift {
     pub obstacle: String,
@@ -97,16 +98,31 @@ impl MissionGeometry {
         let uav = scenario.first_of_kind(VehicleKind::Multicopter).ok_or(GeometryError::Missing(VehicleKind::Multicopter))?.clone();
         let ugv = scenario.first_of_kind(VehicleKind::Ugv).ok_or(GeometryError::Missing(VehicleKind::Ugv))?.clone();
         let deck_offset = Vector3::new(0.0, 0.0, ugv.deck_height_m + uav.radius);
-        let lift = match first_obstacle_on_line(world, RobotKind::UgvWithRider, ugv.start, scenario.valve.ugv_goal, EXECUTION_CLEARANCE_M + 0.1)? {
+        let options = default_plan_options();
+        let problem = transfer::Problem {
+            world,
+            uav: &uav,
+            ugv: &ugv,
+            goal: scenario.valve.ugv_goal,
+            clearance_m: EXECUTION_CLEARANCE_M,
+            standoff_m: EXECUTION_CLEARANCE_M + 0.1,
+            options: &options,
+        };
+        // The cheapest feasible transfer; if none is, the paper's point, so that
+        // the costing says why the lift cannot be done there.
+        let hops = HopCache::default();
+        let chosen = match transfer::choose_cached(&problem)? {
+            Some(r) => {
+                hops.get_or_plan(&options, || Ok::<_, PlanError>(r.hop))?;
+                Some(r.transfer)
+            }
+            None => transfer::candidates(&problem)?.into_iter().next(),
+        };
+        let lift = match chosen {
             None => None,
-            Some(b) => Some(Lift {
-                carry_from: carry_point_over(world, b.front_point)?,
-                carry_to: carry_point_over(world, b.far_point)?,
-                obstacle: b.obstacle,
-                hops: HopCache::default(),
-                pick_up: b.front_point,
-                set_down: b.far_point,
-            }),
+            Some(Transfer { obstacle, pick_up, set_down }) => {
+                Some(Lift { carry_from: carry_point_over(world, pick_up)?, carry_to: carry_point_over(world, set_down)?, obstacle, hops, pick_up, set_down })
+            }
         };
         Ok(MissionGeometry { uav, ugv, deck_offset, grip_point: scenario.valve.grip_point, ugv_goal: scenario.valve.ugv_goal, lift })
     }

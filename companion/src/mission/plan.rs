@@ -260,23 +260,20 @@ mod tests {
 
     #[test]
     fn an_impossible_alternative_is_named_with_its_reason_in_text_and_json() {
-        // A crate beside the pick-up point in front of the pipeline: the UAV
-        // cannot lift the UGV there, so ride_and_lift is impossible.
-        let text = format!(
-            "{}\n[[obstacle]]\nname = \"crate_near_pickup\"\nshape = \"box\"\nmin = [13.0, 3.7, 0.0]\nmax = [14.0, 5.0, 3.0]\n",
-            world::scenario::VALVE_YARD_TOML
-        );
-        let scenario = Scenario::parse(&text, "near_pickup.toml").unwrap();
+        // The UGV starts beyond the pipeline: nothing stands on its way to the valve, so
+        // there is nothing to lift it over and ride_and_lift is impossible.
+        let o: world::scenario::Override = "ugv.start=[20.0, 3.0, 0.0]".parse().unwrap();
+        let scenario = Scenario::parse_with(world::scenario::VALVE_YARD_TOML, "east_start.toml", &[o]).unwrap();
         let tree = super::super::load_mission(None).unwrap();
         let criteria = super::super::load_criteria(None).unwrap();
         let p = plan(&scenario, &tree, &criteria, &default_plan_options()).unwrap();
         let lift = p.impossible.iter().find(|i| i.alternative == "ride_and_lift").unwrap_or_else(|| panic!("{}", to_text(&p)));
         assert_eq!(lift.task, "reach_valve");
-        assert!(lift.why.contains("crate_near_pickup"), "{}", lift.why);
+        assert!(lift.why.contains("nothing to lift"), "{}", lift.why);
         assert!(to_text(&p).contains("impossible: reach_valve -> ride_and_lift: "), "{}", to_text(&p));
         let json = serde_json::to_value(&p).unwrap();
         let listed = json["impossible"].as_array().unwrap();
-        assert!(listed.iter().any(|i| i["alternative"] == "ride_and_lift" && i["why"].as_str().is_some_and(|w| w.contains("crate_near_pickup"))), "{json}");
+        assert!(listed.iter().any(|i| i["alternative"] == "ride_and_lift" && i["why"].as_str().is_some_and(|w| w.contains("nothing to lift"))), "{json}");
         // The other two are still rated, and none of them is listed as impossible.
         assert_eq!(p.report.alternatives.as_ref().unwrap().len(), 2);
         let (_, plain) = chosen(&[]);
