@@ -4,8 +4,9 @@
 //!
 //! ```text
 //! cargo run --release -p world --example ugv_yards -- [--sizes 100,300,1000,3000] [--seeds 1-3]
-//!     [--reps 5] [--clustered] [--loop N]
+//!     [--reps 5] [--clustered] [--loop N] [--reference]
 //! ```
+//! `--reference` plans on the built-in reference yard instead (one row, size 7).
 //! `--reps` repeats the query in the same world (the median is shown); `--loop N`
 //! only plans N times on each yard and prints nothing else (for a profiler).
 
@@ -20,10 +21,11 @@ struct Args {
     reps: usize,
     clustered: bool,
     profile_loops: usize,
+    reference: bool,
 }
 
 fn parse() -> Result<Args, String> {
-    let mut a = Args { sizes: vec![100, 300, 1000, 3000], seeds: vec![1, 2, 3], reps: 5, clustered: false, profile_loops: 0 };
+    let mut a = Args { sizes: vec![100, 300, 1000, 3000], seeds: vec![1, 2, 3], reps: 5, clustered: false, profile_loops: 0, reference: false };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
         let mut value = || it.next().ok_or(format!("{flag} needs a value"));
@@ -41,6 +43,7 @@ fn parse() -> Result<Args, String> {
             }
             "--reps" => a.reps = value()?.parse().map_err(|_| "--reps: a count")?,
             "--clustered" => a.clustered = true,
+            "--reference" => a.reference = true,
             "--loop" => a.profile_loops = value()?.parse().map_err(|_| "--loop: a count")?,
             other => return Err(format!("unknown argument `{other}`")),
         }
@@ -69,9 +72,11 @@ fn main() {
         println!("| obstacles | seed | first ms | median of {} ms | best ms | worst ms | length m | 5 ms budget | 20 ms budget |", args.reps);
         println!("|---|---|---|---|---|---|---|---|---|");
     }
-    for &n in &args.sizes {
-        for &seed in &args.seeds {
-            let yard = yard(seed, n, args.clustered);
+    let (sizes, seeds) = if args.reference { (vec![0], vec![0]) } else { (args.sizes.clone(), args.seeds.clone()) };
+    for &n in &sizes {
+        for &seed in &seeds {
+            let yard = if args.reference { Scenario::builtin() } else { yard(seed, n, args.clustered) };
+            let n = yard.obstacles.len();
             let world = World::new(&yard);
             let Some(ugv) = yard.first_of_kind(VehicleKind::Ugv) else { return };
             let run = |ms: u64| {

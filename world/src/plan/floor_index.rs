@@ -7,43 +7,11 @@ use std::hash::{Hash, Hasher};
 use std::sync::{Arc, Mutex};
 
 use super::footprint::{Footprint, P2};
+pub(crate) use super::footprint::{Circle, EPS};
 
-/// Slack of the distance tests (as in the eager planner).
-pub(crate) const EPS: f64 = 1e-9;
-
-/// A circle of the tangent graph: a footprint's corner grown by the radius, or a disc grown by it.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Circle {
-    pub centre: P2,
-    pub radius: f64,
-    pub owner: u32,
-    /// Directions (unit, from the centre) where the circle is the grown footprint's
-    /// boundary: counter-clockwise from `cone_from` to `cone_to` (less than a half
-    /// turn), or every direction when `full`.
-    pub cone_from: P2,
-    pub cone_to: P2,
-    pub full: bool,
-    /// The cone's angle (a full turn when `full`).
-    pub width: f64,
-    /// Directions where the circle is inside other grown footprints (see
-    /// `free_arcs`): `FloorIndex::blocked[blocked.0..blocked.1]`.
-    pub blocked: (u32, u32),
-    /// Blocked in every direction: no shortest path touches it.
-    pub buried: bool,
-}
-
-impl Circle {
-    /// A circle that is a boundary in every direction (a disc, the start, the goal).
-    pub(crate) fn round(centre: P2, radius: f64, owner: u32) -> Circle {
-        Circle { centre, radius, owner, cone_from: P2::x(), cone_to: P2::x(), full: true, width: std::f64::consts::TAU, blocked: (0, 0), buried: false }
-    }
-
-    /// Whether the unit direction `n` lies in the circle's cone (`tol` ≈ radians of slack).
-    pub(crate) fn in_cone(&self, n: P2, tol: f64) -> bool {
-        let cross = |a: P2, b: P2| a.x * b.y - a.y * b.x;
-        self.full || (cross(self.cone_from, n) >= -tol && cross(n, self.cone_to) >= -tol && n.dot(&(self.cone_from + self.cone_to)) > 0.0)
-    }
-}
+/// The output pieces of an arc stay within this many radii of the centre
+/// (circumscribed pieces of at most `footprint::ARC_PIECE_RAD`: 1/cos(π/64) ≈ 1.0012).
+pub(crate) const ARC_REACH: f64 = 1.02;
 
 /// Per-query scratch space (so the index itself is shared read-only).
 #[derive(Debug, Default)]
@@ -75,6 +43,16 @@ impl Scratch {
         *s = self.epoch;
         true
     }
+}
+
+/// From this many circles on, the index is built on two threads.
+const PARALLEL_CIRCLES: usize = 2000;
+
+/// What `merge_range` found for some circles: for each, its index, its blocked
+/// directions (in `blocked`), whether it is buried and whether it is lonely.
+struct Merged {
+    circles: Vec<(usize, (u32, u32), bool, bool)>,
+    blocked: Vec<(P2, P2)>,
 }
 
 /// Footprints, circles and a grid over the robot's box.
@@ -125,7 +103,7 @@ fn circles_of(f: &Footprint, owner: u32, radius: f64, out: &mut Vec<Circle>) {
             for (i, &centre) in v.iter().enumerate() {
                 let (cone_from, cone_to) = (normal((i + n - 1) % n), normal(i));
                 let width = (cone_from.x * cone_to.y - cone_from.y * cone_to.x).atan2(cone_from.dot(&cone_to));
-                out.push(Circle { centre, radius, owner, cone_from, cone_to, full: false, width, blocked: (0, 0), buried: false });
+                out.push(Circle { centre, radius, owner, cone_from, cone_to, full: false, width, blocked: (0, 0), buried: false, lonely: false });
             }
         }
     }
@@ -197,40 +175,80 @@ impl FloorIndex {
     /// Marks each circle's directions inside the union of the other grown
     /// footprints (`free_arcs`), so touching and overlapping footprints act as one.
     fn merge_footprints(&mut self) {
+        // The circles in two halves on two threads when there are many (the build is
+        // part of a world's first query); each half's blocked directions are then
+        // appended in order.
+        let n = self.circles.len();
+        let this = &*self;
+        let halves: Vec<Merged> = if n >= PARALLEL_CIRCLES {
+            std::thread::scope(|s| {
+                let second = s.spawn(move || this.merge_range(n / 2..n));
+                let first = this.merge_range(0..n / 2);
+                // A panic on the other thread is re-raised here, as it would have been on this one.
+                let second = second.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+                vec![first, second]
+            })
+        } else {
+            vec![this.merge_range(0..n)]
+        };
+        for half in halves {
+            let base = self.blocked.len() as u32;
+            self.blocked.extend_from_slice(&half.blocked);
+            for (k, blocked, buried, lonely) in half.circles {
+                let c = &mut self.circles[k];
+                c.blocked = (blocked.0 + base, blocked.1 + base);
+                c.buried = buried;
+                c.lonely = lonely;
+            }
+        }
+    }
+
+    /// `merge_footprints` for the circles `range`.
+    fn merge_range(&self, range: std::ops::Range<usize>) -> Merged {
+        let mut out = Merged { circles: Vec::with_capacity(range.len()), blocked: Vec::new() };
         let mut scratch = Scratch::default();
         let mut near: Vec<u32> = Vec::new();
-        let mut spans = Vec::new();
-        for k in 0..self.circles.len() {
+        let mut near_d: Vec<f64> = Vec::new();
+        let mut fps: Vec<&Footprint> = Vec::new();
+        for k in range {
             let c = self.circles[k];
             let (a, b) = (c.centre - P2::repeat(c.radius), c.centre + P2::repeat(c.radius));
+            // Gathered over the arcs' reach, then kept to the circle's own box.
+            let (wa, wb) = (c.centre - P2::repeat(ARC_REACH * c.radius), c.centre + P2::repeat(ARC_REACH * c.radius));
             near.clear();
             scratch.next_round(self.footprints.len());
-            if let Some((x0, y0, x1, y1)) = self.cell_range(a, b) {
+            if let Some((x0, y0, x1, y1)) = self.cell_range(wa, wb) {
                 for iy in y0..=y1 {
                     for ix in x0..=x1 {
                         for &i in self.cell_items(ix, iy) {
                             let (ga, gb) = self.grown[i as usize];
-                            if scratch.first_visit(i) && !(b.x < ga.x || a.x > gb.x || b.y < ga.y || a.y > gb.y) {
+                            if scratch.first_visit(i) && i != c.owner && !(wb.x < ga.x || wa.x > gb.x || wb.y < ga.y || wa.y > gb.y) {
                                 near.push(i);
                             }
                         }
                     }
                 }
             }
+            // Each footprint's distance from the centre: one at least the circle's radius
+            // plus the robot's away leaves every point of the circle clear, one farther
+            // than the arcs' reach plus the robot's radius every arc piece.
+            near_d.clear();
+            near_d.extend(near.iter().map(|&i| self.footprints[i as usize].point_distance(c.centre)));
+            let inside = |p: P2| p.x > self.lo.x && p.y > self.lo.y && p.x < self.hi.x && p.y < self.hi.y;
+            let lonely = inside(wa) && inside(wb) && near_d.iter().all(|&d| d > ARC_REACH * c.radius + self.radius + 1e-6);
+            fps.clear();
+            fps.extend(near.iter().zip(&near_d).filter(|(_, d)| **d < c.radius + self.radius + 1e-6).map(|(&i, _)| &self.footprints[i as usize]));
             let outside_box = a.x < self.lo.x || a.y < self.lo.y || b.x > self.hi.x || b.y > self.hi.y;
-            near.retain(|&i| i != c.owner);
-            if near.is_empty() && !outside_box {
+            if fps.is_empty() && !outside_box {
+                out.circles.push((k, (0, 0), false, lonely));
                 continue;
             }
-            let fps: Vec<&Footprint> = near.iter().map(|&i| &self.footprints[i as usize]).collect();
             let (angles, buried) = super::free_arcs::blocked_angles(&c, &fps, self.radius, self.lo, self.hi);
-            spans.clear();
-            super::free_arcs::as_directions(&angles, &mut spans);
-            let start = self.blocked.len() as u32;
-            self.blocked.extend_from_slice(&spans);
-            self.circles[k].blocked = (start, self.blocked.len() as u32);
-            self.circles[k].buried = buried;
+            let start = out.blocked.len() as u32;
+            super::free_arcs::as_directions(&angles, &mut out.blocked);
+            out.circles.push((k, (start, out.blocked.len() as u32), buried, lonely));
         }
+        out
     }
 
     /// Whether unit direction `n` from circle `c`'s centre is proven blocked.
@@ -260,11 +278,11 @@ impl FloorIndex {
     }
 
     fn col(&self, x: f64) -> isize {
-        ((x - self.origin.x) / self.cell).floor() as isize
+        floor_to_int((x - self.origin.x) / self.cell)
     }
 
     fn row(&self, y: f64) -> isize {
-        ((y - self.origin.y) / self.cell).floor() as isize
+        floor_to_int((y - self.origin.y) / self.cell)
     }
 
     /// The cells a box overlaps (clamped), or `None` if it misses the grid.
@@ -311,6 +329,51 @@ impl FloorIndex {
         self.in_box(p) && self.point_clear(p, self.radius - EPS)
     }
 
+    /// The robot's centre may follow the arc of circle `c` from angle `from` turning by
+    /// `sweep`, as its output pieces (`footprint::arc_vertex_iter`), ignoring the circle's
+    /// own footprint: as `segment_free` on every piece, with the footprints near the
+    /// circle gathered once (`near` is scratch space).
+    pub(crate) fn arc_free(&self, c: &Circle, from: f64, sweep: f64, scratch: &mut Scratch, near: &mut Vec<u32>) -> bool {
+        if c.lonely {
+            return true;
+        }
+        let (wa, wb) = (c.centre - P2::repeat(ARC_REACH * c.radius), c.centre + P2::repeat(ARC_REACH * c.radius));
+        near.clear();
+        scratch.next_round(self.footprints.len());
+        if let Some((x0, y0, x1, y1)) = self.cell_range(wa, wb) {
+            for iy in y0..=y1 {
+                for ix in x0..=x1 {
+                    for &i in self.cell_items(ix, iy) {
+                        let (ga, gb) = self.grown[i as usize];
+                        if i != c.owner && scratch.first_visit(i) && !(wb.x < ga.x || wa.x > gb.x || wb.y < ga.y || wa.y > gb.y) {
+                            near.push(i);
+                        }
+                    }
+                }
+            }
+        }
+        let mut prev = c.centre + P2::new(from.cos(), from.sin()) * c.radius;
+        let end = from + sweep;
+        let last = c.centre + P2::new(end.cos(), end.sin()) * c.radius;
+        for p in super::footprint::arc_vertex_iter(c.centre, c.radius, from, sweep).chain([last]) {
+            if !self.in_box(prev) || !self.in_box(p) {
+                return false;
+            }
+            let (sa, sb) = (prev.inf(&p), prev.sup(&p));
+            for &i in near.iter() {
+                let (ga, gb) = self.grown[i as usize];
+                if sb.x < ga.x || sa.x > gb.x || sb.y < ga.y || sa.y > gb.y {
+                    continue;
+                }
+                if self.footprints[i as usize].segment_distance(prev, p) < self.radius - EPS {
+                    return false;
+                }
+            }
+            prev = p;
+        }
+        true
+    }
+
     /// The robot's centre may move straight from `a` to `b` (ignoring footprint `skip`).
     pub(crate) fn segment_free(&self, a: P2, b: P2, skip: Option<u32>, scratch: &mut Scratch) -> bool {
         if !self.in_box(a) || !self.in_box(b) {
@@ -340,7 +403,7 @@ impl FloorIndex {
                     if sb.x < ga.x || sa.x > gb.x || sb.y < ga.y || sa.y > gb.y {
                         continue;
                     }
-                    if self.footprints[i as usize].segment_distance(a, b) < self.radius - EPS {
+                    if segment_meets_box(a, d, ga, gb) && self.footprints[i as usize].segment_distance(a, b) < self.radius - EPS {
                         return false;
                     }
                 }
@@ -348,6 +411,38 @@ impl FloorIndex {
         }
         true
     }
+}
+
+/// Whether the segment from `a` along `d` (to `a + d`) meets the box `lo..hi`
+/// (closed; the slab test). A footprint's box grown by more than the radius holds
+/// every point nearer to it than the radius, so a segment that misses it is clear of it.
+#[inline]
+fn segment_meets_box(a: P2, d: P2, lo: P2, hi: P2) -> bool {
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for k in 0..2 {
+        if d[k].abs() < 1e-300 {
+            if a[k] < lo[k] || a[k] > hi[k] {
+                return false;
+            }
+            continue;
+        }
+        let (u, v) = ((lo[k] - a[k]) / d[k], (hi[k] - a[k]) / d[k]);
+        let (u, v) = if u <= v { (u, v) } else { (v, u) };
+        t0 = t0.max(u);
+        t1 = t1.min(v);
+        if t0 > t1 {
+            return false;
+        }
+    }
+    true
+}
+
+/// `t.floor() as isize` by a cast (a floor call is a library routine on the
+/// baseline x86-64 target, and this is on every grid lookup).
+#[inline]
+fn floor_to_int(t: f64) -> isize {
+    let i = t as isize;
+    if (i as f64) > t { i - 1 } else { i }
 }
 
 fn fingerprint(footprints: &[Footprint], radius: f64, lo: P2, hi: P2) -> u64 {
@@ -368,4 +463,35 @@ fn fingerprint(footprints: &[Footprint], radius: f64, lo: P2, hi: P2) -> u64 {
         }
     }
     h.finish()
+}
+
+/// Merging touching footprints (`free_arcs`), seen through the index.
+#[cfg(test)]
+mod merging_tests {
+    use super::*;
+
+    fn square(x: f64, y: f64, side: f64) -> Footprint {
+        Footprint::Polygon(vec![P2::new(x, y), P2::new(x + side, y), P2::new(x + side, y + side), P2::new(x, y + side)])
+    }
+
+    #[test]
+    fn touching_and_overlapping_boxes_merge() {
+        // Two squares side by side, touching along x = 2, and a third overlapping the second.
+        let fps = vec![square(0.0, 0.0, 2.0), square(2.0, 0.0, 2.0), square(3.0, 1.0, 2.0)];
+        let index = FloorIndex::new(fps, 0.4, P2::new(-10.0, -10.0), P2::new(10.0, 10.0));
+        let corner = |owner: u32, at: P2| index.circles.iter().find(|c| c.owner == owner && (c.centre - at).norm() < 1e-12).copied();
+        // The shared corners are exposed only straight up or down, along the merged edge:
+        // a tangent between the two boxes is never proposed.
+        let c = corner(0, P2::new(2.0, 2.0)).unwrap();
+        assert!(!c.buried);
+        assert!(index.blocked_towards(&c, P2::new(1.0, 1.0).normalize()));
+        assert!(index.blocked_towards(&c, P2::new(1.0, 0.05).normalize()));
+        assert!(!index.blocked_towards(&c, P2::new(0.0, 1.0)));
+        // A corner inside another box is buried.
+        assert!(corner(1, P2::new(4.0, 2.0)).unwrap().buried);
+        assert!(corner(2, P2::new(3.0, 1.0)).unwrap().buried);
+        // A free corner is blocked nowhere.
+        let free = corner(0, P2::new(0.0, 0.0)).unwrap();
+        assert!(!free.buried && free.blocked.0 == free.blocked.1);
+    }
 }

@@ -149,15 +149,18 @@ pub const ARC_PIECE_RAD: f64 = std::f64::consts::PI / 32.0;
 
 /// An arc's output pieces (interior vertices only), circumscribed about the circle.
 pub(crate) fn arc_vertices(centre: P2, radius: f64, from: f64, sweep: f64) -> Vec<P2> {
+    arc_vertex_iter(centre, radius, from, sweep).collect()
+}
+
+/// [`arc_vertices`] without the allocation.
+pub(crate) fn arc_vertex_iter(centre: P2, radius: f64, from: f64, sweep: f64) -> impl Iterator<Item = P2> {
     let pieces = (sweep.abs() / ARC_PIECE_RAD).ceil().max(1.0) as usize;
     let step = sweep / pieces as f64;
     let r_out = radius / (step / 2.0).cos();
-    (0..pieces)
-        .map(|k| {
-            let a = from + step * (k as f64 + 0.5);
-            centre + P2::new(a.cos(), a.sin()) * r_out
-        })
-        .collect()
+    (0..pieces).map(move |k| {
+        let a = from + step * (k as f64 + 0.5);
+        centre + P2::new(a.cos(), a.sin()) * r_out
+    })
 }
 
 #[cfg(test)]
@@ -175,5 +178,45 @@ mod tests {
         assert!((pipe.point_distance(P2::new(14.0, 10.0)) - 0.7).abs() < 1e-12);
         let post = Footprint::of(&Shape::Cylinder { from: Vector3::new(1.0, 1.0, 0.0), to: Vector3::new(1.0, 1.0, 2.0), radius: 0.5 });
         assert!((post.point_distance(P2::new(3.0, 1.0)) - 1.5).abs() < 1e-12);
+    }
+}
+
+/// Slack of the distance tests (as in the eager planner).
+pub(crate) const EPS: f64 = 1e-9;
+
+/// A circle of the tangent graph: a footprint's corner grown by the radius, or a disc grown by it.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Circle {
+    pub centre: P2,
+    pub radius: f64,
+    pub owner: u32,
+    /// Directions (unit, from the centre) where the circle is the grown footprint's
+    /// boundary: counter-clockwise from `cone_from` to `cone_to` (less than a half
+    /// turn), or every direction when `full`.
+    pub cone_from: P2,
+    pub cone_to: P2,
+    pub full: bool,
+    /// The cone's angle (a full turn when `full`).
+    pub width: f64,
+    /// Directions where the circle is inside other grown footprints (see
+    /// `free_arcs`): `FloorIndex::blocked[blocked.0..blocked.1]`.
+    pub blocked: (u32, u32),
+    /// Blocked in every direction: no shortest path touches it.
+    pub buried: bool,
+    /// No other footprint comes near it and it is well inside the robot's box: every
+    /// arc along it (as output pieces, within `floor_index::ARC_REACH` radii of its centre) is clear.
+    pub lonely: bool,
+}
+
+impl Circle {
+    /// A circle that is a boundary in every direction (a disc, the start, the goal).
+    pub(crate) fn round(centre: P2, radius: f64, owner: u32) -> Circle {
+        Circle { centre, radius, owner, cone_from: P2::x(), cone_to: P2::x(), full: true, width: std::f64::consts::TAU, blocked: (0, 0), buried: false, lonely: false }
+    }
+
+    /// Whether the unit direction `n` lies in the circle's cone (`tol` ≈ radians of slack).
+    pub(crate) fn in_cone(&self, n: P2, tol: f64) -> bool {
+        let cross = |a: P2, b: P2| a.x * b.y - a.y * b.x;
+        self.full || (cross(self.cone_from, n) >= -tol && cross(n, self.cone_to) >= -tol && n.dot(&(self.cone_from + self.cone_to)) > 0.0)
     }
 }

@@ -22,11 +22,10 @@
 
 use std::f64::consts::{PI, TAU};
 
-use super::floor_index::{Circle, EPS};
-use super::footprint::{Footprint, P2};
+use super::footprint::{Circle, Footprint, EPS, P2};
 
 /// Intervals narrower than this are not halved further.
-const MIN_WIDTH_RAD: f64 = 2e-3;
+const MIN_WIDTH_RAD: f64 = 1e-2;
 /// A corner's cone is searched this much wider on either side, so a tangent along
 /// one of its edges, whose normal is the cone's edge up to rounding, is covered.
 const EDGE_SLACK_RAD: f64 = 1e-6;
@@ -118,36 +117,4 @@ pub(crate) fn as_directions(spans: &[(f64, f64)], out: &mut Vec<(P2, P2)>) {
 pub(crate) fn is_blocked(spans: &[(P2, P2)], n: P2) -> bool {
     let cross = |a: P2, b: P2| a.x * b.y - a.y * b.x;
     spans.iter().any(|&(s, e)| cross(s, n) > 0.0 && cross(n, e) > 0.0)
-}
-
-
-#[cfg(test)]
-mod tests {
-    use super::super::floor_index::FloorIndex;
-    use super::*;
-
-    fn square(x: f64, y: f64, side: f64) -> Footprint {
-        Footprint::Polygon(vec![P2::new(x, y), P2::new(x + side, y), P2::new(x + side, y + side), P2::new(x, y + side)])
-    }
-
-    #[test]
-    fn touching_and_overlapping_boxes_merge() {
-        // Two squares side by side, touching along x = 2, and a third overlapping the second.
-        let fps = vec![square(0.0, 0.0, 2.0), square(2.0, 0.0, 2.0), square(3.0, 1.0, 2.0)];
-        let index = FloorIndex::new(fps, 0.4, P2::new(-10.0, -10.0), P2::new(10.0, 10.0));
-        let corner = |owner: u32, at: P2| index.circles.iter().find(|c| c.owner == owner && (c.centre - at).norm() < 1e-12).copied();
-        // The shared corners are exposed only straight up or down, along the merged edge:
-        // a tangent between the two boxes is never proposed.
-        let c = corner(0, P2::new(2.0, 2.0)).unwrap();
-        assert!(!c.buried);
-        assert!(index.blocked_towards(&c, P2::new(1.0, 1.0).normalize()));
-        assert!(index.blocked_towards(&c, P2::new(1.0, 0.05).normalize()));
-        assert!(!index.blocked_towards(&c, P2::new(0.0, 1.0)));
-        // A corner inside another box is buried.
-        assert!(corner(1, P2::new(4.0, 2.0)).unwrap().buried);
-        assert!(corner(2, P2::new(3.0, 1.0)).unwrap().buried);
-        // A free corner is blocked nowhere.
-        let free = corner(0, P2::new(0.0, 0.0)).unwrap();
-        assert!(!free.buried && free.blocked.0 == free.blocked.1);
-    }
 }

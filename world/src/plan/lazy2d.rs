@@ -76,23 +76,37 @@ struct Node {
     depart: P2,
 }
 
-
-/// yards, 1.2–1.4 gives the tightest bound for its cost (3 is twice as slow overall).
-const GREEDY_WEIGHT: f64 = 1.3;
+/// The first search's heuristic weight. On random yards of 1,000 obstacles 1.1 is
+/// the fastest overall: its path is within about 1 % of the optimum, and a tighter
+/// bound narrows the exact search's scans more than the extra expansions cost.
+const GREEDY_WEIGHT: f64 = 1.1;
+/// The first search looks only for paths shorter than this many times the straight
+/// line (plus a little), so its scans stay near the line; if it finds none, it is run again with no bound.
+const GREEDY_GUESS: f64 = 1.2;
 
 /// The shortest path from `start` to `goal`: a greedy search first (A* with the
 /// heuristic weighted), whose path bounds the exact search that follows.
 pub(crate) fn shortest(index: &FloorIndex, start: P2, goal: P2, deadline: Option<Instant>) -> Outcome {
     let mut greedy = Search::new(index, start, goal);
     greedy.weight = GREEDY_WEIGHT;
-    let first = greedy.run(deadline);
+    greedy.bound = GREEDY_GUESS * (goal - start).norm() + 10.0 * index.radius;
+    let mut first = greedy.run(deadline);
+    if first.found.is_none() && !first.timed_out {
+        // No path under the guess (or the weighted search missed it): no bound.
+        let spent = first.expansions;
+        greedy = Search::new(index, start, goal);
+        greedy.weight = GREEDY_WEIGHT;
+        first = greedy.run(deadline);
+        first.expansions += spent;
+    }
     let Some(path) = first.found.clone() else { return first };
     if first.timed_out {
         return Outcome { found: Some(path), ..first };
     }
     let mut exact = Search::new(index, start, goal);
     exact.bound = path.cost;
-    // The first search scanned with no bound: its tangents are valid here too.
+    // The first search scanned for any path shorter than its bound, which is at least
+    // this one's: its tangents are valid here too (see `successors`).
     exact.succ_of = std::mem::take(&mut greedy.succ_of);
     exact.succ = std::mem::take(&mut greedy.succ);
     let second = exact.run(deadline);
@@ -121,6 +135,8 @@ struct Search<'a> {
     /// A known path's length: nothing as long is worth looking at.
     bound: f64,
     scanner: Scanner,
+    /// Scratch space of the arc checks.
+    near: Vec<u32>,
     /// The tangents of the circles expanded so far: `succ[succ_of[c].0..succ_of[c].1]`.
     succ_of: Vec<(u32, u32)>,
     succ: Vec<Succ>,
@@ -144,6 +160,7 @@ impl<'a> Search<'a> {
             weight: 1.0,
             bound: f64::INFINITY,
             scanner: Scanner::default(),
+            near: Vec::new(),
             succ_of: vec![(u32::MAX, 0); index.circles.len()],
             succ: Vec::new(),
         }
@@ -183,7 +200,10 @@ impl<'a> Search<'a> {
                 break;
             }
             let (key, node) = self.waiting[slot as usize];
-            if node.g + (self.goal - node.point).norm() >= self.limit() || self.closed.contains(&key) || !self.edge_valid(&node) {
+            if node.g + (self.goal - node.point).norm() >= self.limit() || self.closed.contains(&key) {
+                continue;
+            }
+            if !self.edge_valid(&node) {
                 continue;
             }
             self.closed.insert(key);
@@ -222,17 +242,7 @@ impl<'a> Search<'a> {
 
     /// The arc (its middle checked already) is clear of every other footprint.
     fn arc_free(&mut self, c: &Circle, from: f64, sweep: f64) -> bool {
-        let idx = self.index;
-        let mut prev = c.centre + P2::new(from.cos(), from.sin()) * c.radius;
-        let end = from + sweep;
-        let last = c.centre + P2::new(end.cos(), end.sin()) * c.radius;
-        for p in super::footprint::arc_vertices(c.centre, c.radius, from, sweep).into_iter().chain([last]) {
-            if !idx.segment_free(prev, p, Some(c.owner), &mut self.scratch) {
-                return false;
-            }
-            prev = p;
-        }
-        true
+        self.index.arc_free(c, from, sweep, &mut self.scratch, &mut self.near)
     }
 
     /// The path's points up to the goal, entering it by `last`.
@@ -324,7 +334,8 @@ impl<'a> Search<'a> {
     /// expansion of the circle, at a point x' within `a.radius` of its centre c, has
     /// g' >= g - 2·a.radius (h changes by at most |x - x'|) and a limit no larger:
     /// a tangent point q it could use has |q - c| + |q - goal| < limit - g + 3·a.radius,
-    /// the scan's reach. A weighted search has no such order and scans with no bound.
+    /// the scan's reach. A weighted search has no such order: it scans for what any
+    /// search bounded by its own bound could use (with g >= |centre - start| - radius).
     fn successors(&mut self, id: u32, a: &Circle, from: &Node) -> (usize, usize) {
         let cached = id != START && (id as usize) < self.succ_of.len();
         if cached && self.succ_of[id as usize].0 != u32::MAX {
@@ -334,7 +345,9 @@ impl<'a> Search<'a> {
         let (x, slack) = match (id, self.weight == 1.0) {
             (START, _) => (from.point, self.limit() - from.g),
             (_, true) => (a.centre, self.limit() - from.g + 3.0 * a.radius + 1e-9),
-            (_, false) => (a.centre, f64::INFINITY),
+            // Wide enough for any later search bounded by `bound`: its expansions here have
+            // g >= |centre - start| - radius.
+            (_, false) => (a.centre, self.bound - (a.centre - self.start).norm() + 4.0 * a.radius + 1e-9),
         };
         let reach = Reach { x, goal: self.goal, slack };
         let senses: &[f64] = if a.radius > 0.0 { &[1.0, -1.0] } else { &[1.0] };

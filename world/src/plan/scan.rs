@@ -4,6 +4,12 @@
 //! (seen from the centre, a footprint nearer than a tangent point whose angular
 //! extent covers the tangent's direction blocks it), what cannot beat a length
 //! bound, and what arrives or leaves where footprints merge (`free_arcs`).
+//! Besides the footprints, three things hide directions: a corner's own footprint
+//! (no tangent leaves into it), the robot box's walls (beyond them nothing counts)
+//! and the reach ellipse (beyond it nothing can beat the bound), so a scan ends as
+//! soon as every direction is hidden. A ring's occluders are all found before its
+//! tangents are generated, and each tangent point is tested against them one by
+//! one as well as against the merged shadows of the nearer rings.
 //! Edges are not collision-checked here: the search checks them when it pops them.
 
 use super::floor_index::{Circle, FloorIndex, Scratch};
@@ -41,6 +47,9 @@ pub(crate) struct Scanner {
     shadows: Shadows,
     seen: Scratch,
     list: Vec<u32>,
+    /// The footprints of the ring whose tangents are generated.
+    keep: Vec<u32>,
+    eroded: Vec<P2>,
 }
 
 impl Scanner {
@@ -56,6 +65,9 @@ impl Scanner {
         let max_far = (idx.hi - idx.lo).norm() + 1.0;
         self.shadows.clear((0.25 * idx.radius / max_far).min(5e-7));
         self.seen.next_round(idx.footprints.len());
+        if !a.full {
+            self.shadows.seed_own_wedge(a);
+        }
         let (cx, cy) = idx.cell_of(view);
         let rings = idx.nx.max(idx.ny);
         let Reach { x, goal, slack } = *reach;
@@ -63,6 +75,10 @@ impl Scanner {
         for k in 0..=rings {
             let ring_reach = (k as f64 - 1.0) * idx.cell - 1e-6;
             self.shadows.promote(ring_reach);
+            self.shadows.walls(view, idx.lo, idx.hi, ring_reach);
+            if x == view {
+                self.shadows.out_of_reach(view, goal, slack, ring_reach);
+            }
             // Every point of this ring and beyond is too far: |q - x| + |q - goal| >= 2 |q - x| - |x - goal|,
             // and |q - x| >= (k - 1)·cell - |x - view|.
             let ring_near = (k as f64 - 1.0) * idx.cell - (x - view).norm();
@@ -81,13 +97,16 @@ impl Scanner {
                     }
                 })
             });
+            // First the ring's occluders (so each tangent point below is tested against all
+            // of them), then its tangents.
+            self.keep.clear();
             for &f in &self.list {
                 let fp = &idx.footprints[f as usize];
                 let (glo, ghi) = idx.grown_box(f);
                 if box_distance(x, glo, ghi) + box_distance(goal, glo, ghi) >= slack {
                     continue;
                 }
-                let seen_as = extent(fp, view, 0.0);
+                let seen_as = extent(fp, view, 0.0, &mut self.eroded);
                 if let Some((from, width, _, near)) = seen_as {
                     // Wholly behind nearer footprints, grown by the radius: none of its
                     // tangents is clear (a disc of the radius at distance d spans at most
@@ -99,10 +118,13 @@ impl Scanner {
                         }
                     }
                 }
-                if let Some((from, width, far)) = if erode > 0.0 { extent(fp, view, erode) } else { seen_as }.map(|e| (e.0, e.1, e.2)) {
+                if let Some((from, width, far)) = if erode > 0.0 { extent(fp, view, erode, &mut self.eroded) } else { seen_as }.map(|e| (e.0, e.1, e.2)) {
                     self.shadows.pending.push((from, width, far));
                 }
-                let shadows = &self.shadows;
+                self.keep.push(f);
+            }
+            let shadows = &self.shadows;
+            for &f in &self.keep {
                 for b_id in idx.first[f as usize]..idx.first[f as usize + 1] {
                     let b = &idx.circles[b_id as usize];
                     if b_id == a_id || b.buried {
@@ -136,7 +158,8 @@ impl Scanner {
                                 continue;
                             }
                             let d = q - view;
-                            if shadows.hides(pseudo(d)) && d.norm() > ring_reach {
+                            let (dir, dist) = (pseudo(d), d.norm());
+                            if (shadows.hides(dir) && dist > ring_reach) || shadows.pending_hides(dir, dist) {
                                 continue;
                             }
                             let depart_angle = if a.radius > 0.0 { angle_of(na) } else { 0.0 };
@@ -190,6 +213,25 @@ fn pseudo(v: P2) -> f64 {
 
 const TURN: f64 = 4.0;
 
+/// `a` taken into [0, TURN) (`rem_euclid` without the division, for values within a turn or two of it).
+#[inline]
+fn wrap(mut a: f64) -> f64 {
+    if a.is_nan() || a.abs() >= 16.0 * TURN {
+        return a.rem_euclid(TURN);
+    }
+    while a >= TURN {
+        a -= TURN;
+    }
+    while a < 0.0 {
+        a += TURN;
+    }
+    a
+}
+/// How much the own footprint's wedge is shrunk (pseudo-angle; a pseudo-angle turns
+/// at most one unit per radian, so this is at least as many radians): well over the
+/// cone's tolerance.
+const WEDGE_SLACK: f64 = 4.0 * CONE_TOL;
+
 /// Directions (pseudo-angles) that nearer footprints hide, merged; and the
 /// occluders not yet counted, with the distance beyond which they hide.
 #[derive(Default)]
@@ -218,7 +260,105 @@ impl Shadows {
             b = b.max(self.union[j].1);
             j += 1;
         }
-        self.union.splice(i..j, [(a, b)]);
+        if j == i {
+            self.union.insert(i, (a, b));
+        } else {
+            self.union[i] = (a, b);
+            self.union.drain(i + 1..j);
+        }
+    }
+
+    /// Hides the directions into the circle's own footprint (seen from its corner),
+    /// shrunk by [`WEDGE_SLACK`] on either side. No tangent leaving the circle ends
+    /// there: its departure normal `n` is in the corner's cone (up to [`CONE_TOL`]), so
+    /// a tangent point `q` has `(q - centre)·n = radius > 0`, while every direction of
+    /// the wedge has a negative dot product with `n`.
+    fn seed_own_wedge(&mut self, a: &Circle) {
+        // The edges leaving the corner: along the next edge (the cone's end normal turned
+        // a quarter left) and back along the previous one (its start normal turned right).
+        let from = pseudo(P2::new(-a.cone_to.y, a.cone_to.x)) + WEDGE_SLACK;
+        let to = pseudo(P2::new(a.cone_from.y, -a.cone_from.x)) - WEDGE_SLACK;
+        let width = wrap(to - from);
+        if width <= 0.0 || width >= 2.0 {
+            return;
+        }
+        let from = wrap(from);
+        if from + width <= TURN {
+            self.insert(from, from + width);
+        } else {
+            self.insert(from, TURN);
+            self.insert(0.0, from + width - TURN);
+        }
+    }
+
+    /// Hides the directions in which a ray from `view` has left the box `lo..hi`
+    /// (grown by a micrometre) within `reach`: beyond `reach` they are outside it for
+    /// good, and no tangent point is outside the box.
+    fn walls(&mut self, view: P2, lo: P2, hi: P2, reach: f64) {
+        if reach <= 0.0 {
+            return;
+        }
+        let (lo, hi) = (lo - P2::repeat(1e-6), hi + P2::repeat(1e-6));
+        let walls = [(hi.x - view.x, P2::x()), (view.x - lo.x, -P2::x()), (hi.y - view.y, P2::y()), (view.y - lo.y, -P2::y())];
+        for (d, n) in walls {
+            if d <= 0.0 || d >= reach {
+                continue;
+            }
+            // The directions u with u·n > d / reach.
+            let (c, s) = (d / reach, (1.0 - (d / reach).powi(2)).sqrt());
+            let perp = P2::new(-n.y, n.x);
+            let from = pseudo(n * c - perp * s) + 2.0 * self.gap;
+            let width = wrap(pseudo(n * c + perp * s) - from) - 2.0 * self.gap;
+            if width <= 0.0 || width >= 2.0 {
+                continue;
+            }
+            self.insert_wrapped(from, width);
+        }
+    }
+
+    /// Hides the directions in which every point beyond `reach` from `view` is out of
+    /// the reach ellipse `|q - view| + |q - goal| < slack`: at angle θ from the goal's
+    /// direction the ellipse ends at distance (s² - h²) / (2 (s - h cos θ)) (h the
+    /// distance to the goal), so beyond `reach` the directions with
+    /// cos θ <= (s - (s² - h²) / (2 reach)) / h are out of reach: an interval round
+    /// the direction away from the goal.
+    fn out_of_reach(&mut self, view: P2, goal: P2, slack: f64, reach: f64) {
+        let to_goal = goal - view;
+        let h = to_goal.norm();
+        // A hair more slack, so rounding never hides a point in reach.
+        let s = slack * (1.0 + 1e-9) + 1e-6;
+        if reach <= 0.0 || h < 1e-6 || !s.is_finite() || s <= h {
+            return;
+        }
+        let c0 = (s - (s * s - h * h) / (2.0 * reach)) / h;
+        if c0 <= -1.0 {
+            return;
+        }
+        let c0 = c0.min(1.0);
+        let u = to_goal / h;
+        let perp = P2::new(-u.y, u.x);
+        let sin0 = (1.0 - c0 * c0).max(0.0).sqrt();
+        // Counter-clockwise from angle acos(c0) through the backward direction to -acos(c0),
+        // in two halves (each less than half a turn).
+        let (first, back, last) = (u * c0 + perp * sin0, -u, u * c0 - perp * sin0);
+        for (a, b) in [(first, back), (back, last)] {
+            let from = pseudo(a) + 2.0 * self.gap;
+            let width = wrap(pseudo(b) - pseudo(a)) - 4.0 * self.gap;
+            if width > 0.0 && width < 2.0 + 1e-9 {
+                self.insert_wrapped(from, width);
+            }
+        }
+    }
+
+    /// Adds (from, width) to the union, split where it wraps past a full turn.
+    fn insert_wrapped(&mut self, from: f64, width: f64) {
+        let from = wrap(from);
+        if from + width <= TURN {
+            self.insert(from, from + width);
+        } else {
+            self.insert(from, TURN);
+            self.insert(0.0, from + width - TURN);
+        }
     }
 
     /// Counts the occluders nearer than `reach`.
@@ -249,6 +389,18 @@ impl Shadows {
         self.union.len() == 1 && self.union[0].0 <= self.gap && self.union[0].1 >= TURN - self.gap
     }
 
+    /// Whether a point at pseudo-angle `a` and distance `dist` is behind an occluder
+    /// not yet counted in the union: farther than its far point and strictly inside
+    /// its angular extent (shrunk as the union's are), as the union's test.
+    fn pending_hides(&self, a: f64, dist: f64) -> bool {
+        self.pending.iter().any(|&(from, width, far)| {
+            dist > far && width > 2.0 * SHRINK && {
+                let rel = wrap(a - from - SHRINK);
+                rel > 0.0 && rel < width - 2.0 * SHRINK
+            }
+        })
+    }
+
     /// Whether pseudo-angle `a` is strictly inside the union.
     fn hides(&self, a: f64) -> bool {
         let i = self.union.partition_point(|s| s.0 <= a);
@@ -260,7 +412,7 @@ impl Shadows {
         if width >= TURN {
             return false;
         }
-        let from = from.rem_euclid(TURN);
+        let from = wrap(from);
         let covered = |a: f64, b: f64| {
             let i = self.union.partition_point(|s| s.0 < a);
             i > 0 && b < self.union[i - 1].1
@@ -326,8 +478,29 @@ fn block_hidden(shadows: &Shadows, view: P2, lo: P2, hi: P2) -> bool {
     if shadows.union.is_empty() {
         return false;
     }
-    let corners = [lo, P2::new(hi.x, lo.y), hi, P2::new(lo.x, hi.y)];
-    span(&corners, view).is_some_and(|(from, width)| shadows.hides_all(from, width))
+    box_span(view, lo, hi).is_some_and(|(from, width)| shadows.hides_all(from, width))
+}
+
+/// The pseudo-angle interval (from, width) of the box `lo..hi` seen from `view`, by
+/// its corners first and last counter-clockwise (found from where the box is: right
+/// of, across or left of the view; above, across or below it). None if the view is
+/// in the box or on its boundary.
+fn box_span(view: P2, lo: P2, hi: P2) -> Option<(f64, f64)> {
+    let (right, left, above, below) = (lo.x > view.x, hi.x < view.x, lo.y > view.y, hi.y < view.y);
+    let (first, last) = match (right, left, above, below) {
+        (true, _, true, _) => (P2::new(hi.x, lo.y), P2::new(lo.x, hi.y)),
+        (true, _, _, true) => (lo, hi),
+        (true, _, _, _) => (lo, P2::new(lo.x, hi.y)),
+        (_, true, true, _) => (hi, lo),
+        (_, true, _, true) => (P2::new(lo.x, hi.y), P2::new(hi.x, lo.y)),
+        (_, true, _, _) => (hi, P2::new(hi.x, lo.y)),
+        (_, _, true, _) => (P2::new(hi.x, lo.y), lo),
+        (_, _, _, true) => (P2::new(lo.x, hi.y), hi),
+        _ => return None,
+    };
+    let from = pseudo(first - view);
+    let width = wrap(pseudo(last - view) - from);
+    (width < 2.0 - 1e-9).then_some((from, width))
 }
 
 /// The pseudo-angle interval (from, width) of a convex point set seen from `v`
@@ -358,7 +531,7 @@ fn span(points: &[P2], v: P2) -> Option<(f64, f64)> {
 /// The directions (pseudo-angles from, width) in which footprint `f`, eroded by
 /// `erode`, hides what lies beyond `far`, seen from `v`; and its nearest distance.
 /// None when `v` is inside it or on its boundary, or nothing is left of it.
-fn extent(f: &Footprint, v: P2, erode: f64) -> Option<(f64, f64, f64, f64)> {
+fn extent(f: &Footprint, v: P2, erode: f64, buf: &mut Vec<P2>) -> Option<(f64, f64, f64, f64)> {
     match f {
         Footprint::Disc { centre, radius } => {
             let r = radius - erode;
@@ -370,13 +543,24 @@ fn extent(f: &Footprint, v: P2, erode: f64) -> Option<(f64, f64, f64, f64)> {
             let (s, c) = (r / d, (1.0 - (r / d).powi(2)).sqrt());
             let perp = P2::new(-u.y, u.x);
             let (lo, hi) = (pseudo(u * c - perp * s), pseudo(u * c + perp * s));
-            Some((lo, (hi - lo).rem_euclid(TURN), d + r, d - r))
+            Some((lo, wrap(hi - lo), d + r, d - r))
+        }
+        // An axis-aligned box (as `Footprint::of` writes one), seen from outside.
+        Footprint::Polygon(p) if erode == 0.0 && p.len() == 4 && p[0].y == p[1].y && p[1].x == p[2].x && p[2].y == p[3].y && p[3].x == p[0].x && p[0].x <= p[1].x && p[0].y <= p[3].y => {
+            let (lo, hi) = (p[0], p[2]);
+            if v.x >= lo.x - 1e-9 && v.x <= hi.x + 1e-9 && v.y >= lo.y - 1e-9 && v.y <= hi.y + 1e-9 {
+                return None;
+            }
+            let (from, width) = box_span(v, lo, hi)?;
+            let far = (v - lo).abs().sup(&(v - hi).abs()).norm();
+            Some((from, width, far, box_distance(v, lo, hi)))
         }
         Footprint::Polygon(p) if p.len() >= 3 => {
-            let eroded;
             let p: &[P2] = if erode > 0.0 {
-                eroded = erode_polygon(p, erode)?;
-                &eroded
+                if !erode_polygon(p, erode, buf) {
+                    return None;
+                }
+                buf
             } else {
                 p
             };
@@ -398,19 +582,18 @@ fn extent(f: &Footprint, v: P2, erode: f64) -> Option<(f64, f64, f64, f64)> {
 }
 
 /// A convex counter-clockwise polygon with every edge moved inwards by `e`, if no edge vanishes.
-fn erode_polygon(p: &[P2], e: f64) -> Option<Vec<P2>> {
+/// Written into `out`; false if an edge vanishes.
+fn erode_polygon(p: &[P2], e: f64, out: &mut Vec<P2>) -> bool {
     let n = p.len();
     let inward = |i: usize| {
         let d = (p[(i + 1) % n] - p[i]).normalize();
         P2::new(-d.y, d.x)
     };
-    let out: Vec<P2> = (0..n)
-        .map(|i| {
-            let (a, b) = (inward((i + n - 1) % n), inward(i));
-            p[i] + (a + b) * (e / (1.0 + a.dot(&b)).max(1e-12))
-        })
-        .collect();
-    let keeps = (0..n).all(|i| (out[(i + 1) % n] - out[i]).dot(&(p[(i + 1) % n] - p[i])) > 1e-12);
-    keeps.then_some(out)
+    out.clear();
+    out.extend((0..n).map(|i| {
+        let (a, b) = (inward((i + n - 1) % n), inward(i));
+        p[i] + (a + b) * (e / (1.0 + a.dot(&b)).max(1e-12))
+    }));
+    (0..n).all(|i| (out[(i + 1) % n] - out[i]).dot(&(p[(i + 1) % n] - p[i])) > 1e-12)
 }
 
