@@ -103,6 +103,11 @@ impl Behaviour {
         }
     }
 
+    /// Whether the behaviour is a step of a lift (and needs its points).
+    pub fn needs_lift(self) -> bool {
+        matches!(self, Behaviour::Carry | Behaviour::SetDown | Behaviour::Drive(DriveLeg::ToPickUp | DriveLeg::FromSetDownToGoal))
+    }
+
     /// Whether the behaviour moves a vehicle (and so has a planned path).
     pub fn moves(self) -> bool {
         !matches!(self, Behaviour::StandStill | Behaviour::Perch | Behaviour::Release | Behaviour::GripValve | Behaviour::TurnValve)

@@ -103,9 +103,11 @@ impl Evaluator for VehicleEvaluator {
         Some(Estimate { quality, cost: c.energy, duration_s: c.duration_s })
     }
 
-    fn begin_epoch(&mut self, epoch: u32) {
+    fn begin_epoch(&mut self, epoch: u32, excluded: &std::collections::BTreeSet<String>) {
         let Some(situation) = &self.situation else { return };
-        let ctx = situation.refresh();
+        // A lift with any of its steps excluded cannot be done: its points are not looked for.
+        let lift_possible = !excluded.iter().any(|l| Behaviour::of_label(l).is_some_and(Behaviour::needs_lift));
+        let ctx = situation.refresh(lift_possible);
         tracing::info!(vehicle = %self.vehicle, epoch, position = ?ctx.position, cost_factor = ctx.cost_factor, "replanning from where the team stands");
         self.world = ctx.world.clone();
         self.geometry = ctx.geometry.clone();

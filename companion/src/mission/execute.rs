@@ -90,6 +90,16 @@ impl MethodRunner {
         }
     }
 
+    /// Whether the UAV stands on something (the floor or the deck): landed, or within
+    /// 0.15 m of what is under it. A replan can find it anywhere between.
+    fn standing(&self) -> bool {
+        let t = self.executor.vehicle().snapshot();
+        let Some(p) = t.position_m() else { return true };
+        let deck = self.ugv_floor(UgvAt::Start);
+        let under = if (p.xy() - deck.xy()).norm() < self.geometry.ugv.radius { deck.z + self.geometry.ugv.deck_height_m } else { 0.0 };
+        t.landed == crate::vehicle::LandedState::OnGround || p.z - under < 0.15
+    }
+
     /// Whether the UAV stands landed on the deck of a UGV whose floor point is `ugv`.
     fn stands_on_deck(&self, ugv: Vector3<f64>) -> bool {
         let t = self.executor.vehicle().snapshot();
@@ -111,8 +121,7 @@ impl MethodRunner {
             // take_off_path starts with a vertical climb when the UAV is low; a take-off
             // command only when it also stands (a replan can find it low in the air).
             let climbs = path.len() >= 2 && (path[1].xy() - path[0].xy()).norm() < 1e-9 && path[1].z > path[0].z;
-            let airborne = matches!(self.executor.vehicle().snapshot().landed, crate::vehicle::LandedState::InAir | crate::vehicle::LandedState::TakingOff | crate::vehicle::LandedState::Landing);
-            if climbs && !airborne {
+            if climbs && self.standing() {
                 let altitude_m = path[1].z - self.centre_offset().z;
                 Ok(vec![Primitive::TakeOff { altitude_m }, Primitive::FlyPath { path: self.uav_setpoints(&path[1..]) }])
             } else {

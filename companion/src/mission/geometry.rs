@@ -95,14 +95,12 @@ pub enum GeometryError {
 
 impl MissionGeometry {
     pub fn new(scenario: &Scenario, world: &World) -> Result<MissionGeometry, GeometryError> {
-        let uav = scenario.first_of_kind(VehicleKind::Multicopter).ok_or(GeometryError::Missing(VehicleKind::Multicopter))?.clone();
-        let ugv = scenario.first_of_kind(VehicleKind::Ugv).ok_or(GeometryError::Missing(VehicleKind::Ugv))?.clone();
-        let deck_offset = Vector3::new(0.0, 0.0, ugv.deck_height_m + uav.radius);
+        let mut geometry = Self::without_lift(scenario)?;
         let options = default_plan_options();
         let problem = transfer::Problem {
             world,
-            uav: &uav,
-            ugv: &ugv,
+            uav: &geometry.uav,
+            ugv: &geometry.ugv,
             goal: scenario.valve.ugv_goal,
             clearance_m: EXECUTION_CLEARANCE_M,
             standoff_m: EXECUTION_CLEARANCE_M + 0.1,
@@ -124,7 +122,16 @@ impl MissionGeometry {
                 Some(Lift { carry_from: carry_point_over(world, pick_up)?, carry_to: carry_point_over(world, set_down)?, obstacle, hops, pick_up, set_down })
             }
         };
-        Ok(MissionGeometry { uav, ugv, deck_offset, grip_point: scenario.valve.grip_point, ugv_goal: scenario.valve.ugv_goal, lift })
+        geometry.lift = lift;
+        Ok(geometry)
+    }
+
+    /// The points without a lift (when none can be done any more: no candidates are searched).
+    pub fn without_lift(scenario: &Scenario) -> Result<MissionGeometry, GeometryError> {
+        let uav = scenario.first_of_kind(VehicleKind::Multicopter).ok_or(GeometryError::Missing(VehicleKind::Multicopter))?.clone();
+        let ugv = scenario.first_of_kind(VehicleKind::Ugv).ok_or(GeometryError::Missing(VehicleKind::Ugv))?.clone();
+        let deck_offset = Vector3::new(0.0, 0.0, ugv.deck_height_m + uav.radius);
+        Ok(MissionGeometry { uav, ugv, deck_offset, grip_point: scenario.valve.grip_point, ugv_goal: scenario.valve.ugv_goal, lift: None })
     }
 
     /// The UAV's centre standing on the deck of a UGV whose floor point is `ugv`.

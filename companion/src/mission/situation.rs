@@ -36,8 +36,14 @@ impl PlanningContext {
     /// The context of the first plan: the vehicles at their scenario starts, or `position`
     /// (autopilot point) for this vehicle.
     pub fn new(scenario: Scenario, vehicle: &str, position: Vector3<f64>, cost_factor: f64) -> Result<PlanningContext, MissionError> {
+        Self::with_lift(scenario, vehicle, position, cost_factor, true)
+    }
+
+    /// As [`PlanningContext::new`]; without the lift's points (a search among candidates)
+    /// when no lift can be done any more.
+    pub fn with_lift(scenario: Scenario, vehicle: &str, position: Vector3<f64>, cost_factor: f64, lift: bool) -> Result<PlanningContext, MissionError> {
         let world = Arc::new(World::new(&scenario));
-        let geometry = MissionGeometry::new(&scenario, &world)?;
+        let geometry = if lift { MissionGeometry::new(&scenario, &world)? } else { MissionGeometry::without_lift(&scenario)? };
         let position = reference_point(&scenario, vehicle, position);
         Ok(PlanningContext { scenario, world, geometry, position, cost_factor })
     }
@@ -84,9 +90,10 @@ impl Situation {
     }
 
     /// Makes a new context from where everyone stands now and keeps it as the current one;
-    /// if that cannot be made (no position), the current one stays.
-    pub fn refresh(&self) -> Arc<PlanningContext> {
-        match self.now() {
+    /// if that cannot be made (no position), the current one stays. `lift`: whether a lift
+    /// can still be done (its points are looked for only then).
+    pub fn refresh(&self, lift: bool) -> Arc<PlanningContext> {
+        match self.now_with(lift) {
             Ok(ctx) => {
                 let ctx = Arc::new(ctx);
                 *self.current.lock().unwrap_or_else(PoisonError::into_inner) = ctx.clone();
@@ -129,6 +136,10 @@ impl Situation {
 
     /// The context of now: the known map and what was sensed, every vehicle where it is.
     pub fn now(&self) -> Result<PlanningContext, MissionError> {
+        self.now_with(self.current().geometry.lift.is_some())
+    }
+
+    fn now_with(&self, lift: bool) -> Result<PlanningContext, MissionError> {
         let mut scenario = self.full.with_sensed(&self.sensed());
         let own = self.telemetry.borrow().position_m().ok_or_else(|| MissionError::Coordination("the vehicle's position is unknown".into()))?;
         let peers = self.peers.as_ref().map(|p| p.borrow().clone()).unwrap_or_default();
@@ -139,6 +150,6 @@ impl Situation {
                 v.start = p;
             }
         }
-        PlanningContext::new(scenario, &self.vehicle, own, self.cost_factor())
+        PlanningContext::with_lift(scenario, &self.vehicle, own, self.cost_factor(), lift)
     }
 }

@@ -1,5 +1,7 @@
 //! Where estimates of a method's quality, cost and duration come from.
 
+use std::collections::BTreeSet;
+
 use crate::dtc::Estimate;
 use crate::model::{NodeId, Tree};
 
@@ -11,7 +13,8 @@ pub trait Evaluator {
 
     /// Called when a new replanning epoch begins, before any method is evaluated again:
     /// an evaluator that caches must forget and re-cost from the vehicle's state now.
-    fn begin_epoch(&mut self, _epoch: u32) {}
+    /// `excluded` are the methods nobody can do any more (they will not be asked for).
+    fn begin_epoch(&mut self, _epoch: u32, _excluded: &BTreeSet<String>) {}
 }
 
 /// Takes every estimate from the mission file: the expected values of the method's

@@ -171,7 +171,7 @@ impl Agent {
         let excluded: Vec<String> = self.excluded.iter().cloned().collect();
         self.events.push_back(Event::Replanning { epoch, reason: reason.clone(), excluded: excluded.clone() });
         self.broadcast(now_s, Message::Replan { epoch, excluded, reason });
-        self.evaluator.begin_epoch(epoch);
+        self.evaluator.begin_epoch(epoch, &self.excluded);
         let mine: Vec<NodeId> = self.tree.methods_in_order().into_iter().filter(|&m| self.can_do(m)).collect();
         for m in mine {
             if self.finished.contains_key(&m) {
