@@ -37,7 +37,7 @@ impl Evaluator for Fake {
         let (cost, duration_s) = costing(tree.label(method));
         Some(Estimate { quality: 1.0, cost, duration_s })
     }
-    fn begin_epoch(&mut self, epoch: u32) {
+    fn begin_epoch(&mut self, epoch: u32, _excluded: &std::collections::BTreeSet<String>) {
         self.epochs.borrow_mut().push(epoch);
     }
 }
