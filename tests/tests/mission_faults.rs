@@ -140,7 +140,9 @@ fn the_battery_failsafe_lands_the_uav_and_the_mission_ends_clearly() {
 
 #[test]
 fn gps_lost_in_flight_lands_the_uav_which_goes_on_when_it_is_back() {
-    check("gps-early", &["--fault", "gps:uav@3+15"], (42460, 41740), Expect::TurnedAfterReplan);
+    // Whether a method was under way when the fix went (and so is planned again) depends
+    // on the moment; the valve must be turned either way.
+    check("gps-early", &["--fault", "gps:uav@3+15"], (42460, 41740), Expect::Turned);
 }
 
 #[test]

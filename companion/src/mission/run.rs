@@ -241,6 +241,8 @@ impl MissionRun<'_> {
             Fault::Obstacle { blocks_path, .. } => {
                 self.refresh_runner_map();
                 if blocks_path {
+                    // Stop before the replan: planning around it takes a moment.
+                    self.stop_running();
                     session.agent_mut().replan(now, &reason);
                 }
             }

@@ -12,12 +12,16 @@ use std::sync::{Arc, Mutex, PoisonError};
 
 use nalgebra::Vector3;
 use tokio::sync::watch;
+use world::collision::RobotKind;
 use world::{Scenario, VehicleKind, World};
 
-use super::geometry::MissionGeometry;
+use super::geometry::{EXECUTION_CLEARANCE_M, Lift, MissionGeometry, default_plan_options};
 use super::MissionError;
 use crate::coordination::{PeerStates, STALE_AFTER};
 use crate::vehicle::Telemetry;
+
+/// A vehicle closer than this to where the current plan has it has not moved (telemetry noise).
+const STILL_M: f64 = 0.3;
 
 /// What one plan is made on.
 #[derive(Debug, Clone)]
@@ -143,13 +147,43 @@ impl Situation {
         let mut scenario = self.full.with_sensed(&self.sensed());
         let own = self.telemetry.borrow().position_m().ok_or_else(|| MissionError::Coordination("the vehicle's position is unknown".into()))?;
         let peers = self.peers.as_ref().map(|p| p.borrow().clone()).unwrap_or_default();
+        let before = self.current();
         for v in &mut scenario.vehicles {
-            if v.name == self.vehicle {
-                v.start = own;
-            } else if let Some(p) = peers.get(&v.name).filter(|p| p.arrived.elapsed() <= STALE_AFTER * 4).and_then(|p| p.state.position_m) {
-                v.start = p;
+            let now = if v.name == self.vehicle {
+                Some(own)
+            } else {
+                peers.get(&v.name).filter(|p| p.arrived.elapsed() <= STALE_AFTER * 4).and_then(|p| p.state.position_m)
+            };
+            let Some(now) = now else { continue };
+            // A vehicle that has not really moved keeps its point, so what was planned
+            // from it (the lift's points, the paths) is found again in the caches.
+            let was = before.scenario.vehicle(&v.name).map(|b| b.start);
+            v.start = match was {
+                Some(was) if (was - now).norm() < STILL_M => was,
+                _ => now,
+            };
+        }
+        let at = scenario.vehicle(&self.vehicle).map_or(own, |v| v.start);
+        // The lift already planned stays while it is still clear: its points do not depend
+        // on where the vehicles stand, a lift half done goes on from them, and looking for
+        // new ones (a search among candidates) would hold the replan up.
+        if let (true, Some(old)) = (lift, before.geometry.lift.clone()) {
+            let mut ctx = PlanningContext::with_lift(scenario.clone(), &self.vehicle, at, self.cost_factor(), false)?;
+            if lift_still_clear(&ctx.world, &old) {
+                ctx.geometry.lift = Some(old);
+                return Ok(ctx);
             }
         }
-        PlanningContext::with_lift(scenario, &self.vehicle, own, self.cost_factor(), lift)
+        PlanningContext::with_lift(scenario, &self.vehicle, at, self.cost_factor(), lift)
     }
+}
+
+/// Whether `lift`'s points and its carried hop (if planned) are still clear in `world`.
+fn lift_still_clear(world: &World, lift: &Lift) -> bool {
+    let clear = |kind: RobotKind, p: Vector3<f64>| world.robot(kind).ok().and_then(|r| world.clearance(r, p)).is_some_and(|(d, _)| d >= EXECUTION_CLEARANCE_M);
+    let hop_clear = match lift.hops.get_or_plan(&default_plan_options(), || Err(())) {
+        Ok(hop) => world.robot(RobotKind::UavCarryingUgv).is_ok_and(|r| world.path_valid(r, &hop, 0.0)),
+        Err(()) => true,
+    };
+    clear(RobotKind::UgvWithRider, lift.pick_up) && clear(RobotKind::UgvWithRider, lift.set_down) && hop_clear
 }
