@@ -11,7 +11,7 @@ use taems::{NodeId, Tree};
 
 use super::behaviour::{Behaviour, Coster, Costing};
 use super::geometry::MissionGeometry;
-use super::situation::Situation;
+use super::situation::{PlanningContext, Situation};
 use world::{PlanOptions, World};
 
 /// The evaluator of one vehicle's agent.
@@ -58,6 +58,11 @@ impl VehicleEvaluator {
     pub fn adopt_current(&mut self) {
         let Some(situation) = &self.situation else { return };
         let ctx = situation.current();
+        self.adopt(&ctx);
+    }
+
+    /// Plans on `ctx` from now on, forgetting what was costed before.
+    fn adopt(&mut self, ctx: &PlanningContext) {
         self.world = ctx.world.clone();
         self.geometry = ctx.geometry.clone();
         self.position = ctx.position;
@@ -109,10 +114,6 @@ impl Evaluator for VehicleEvaluator {
         let lift_possible = !excluded.iter().any(|l| Behaviour::of_label(l).is_some_and(Behaviour::needs_lift));
         let ctx = situation.refresh(lift_possible);
         tracing::info!(vehicle = %self.vehicle, epoch, position = ?ctx.position, cost_factor = ctx.cost_factor, "replanning from where the team stands");
-        self.world = ctx.world.clone();
-        self.geometry = ctx.geometry.clone();
-        self.position = ctx.position;
-        self.cost_factor = ctx.cost_factor;
-        self.cache.clear();
+        self.adopt(&ctx);
     }
 }

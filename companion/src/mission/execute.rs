@@ -50,9 +50,14 @@ pub struct MethodRunner {
 }
 
 impl MethodRunner {
+    /// A runner planning on `ctx`'s map and points.
+    pub fn on(ctx: &super::situation::PlanningContext, options: PlanOptions, executor: Executor, deck: Option<DeckSource>) -> MethodRunner {
+        MethodRunner { world: ctx.world.clone(), geometry: ctx.geometry.clone(), options, executor, deck }
+    }
+
     /// The same runner planning on `ctx`'s map and points (after a replan).
     pub fn with_context(&self, ctx: &super::situation::PlanningContext) -> MethodRunner {
-        MethodRunner { world: ctx.world.clone(), geometry: ctx.geometry.clone(), options: self.options.clone(), executor: self.executor.clone(), deck: self.deck.clone() }
+        MethodRunner::on(ctx, self.options.clone(), self.executor.clone(), self.deck.clone())
     }
 
     /// From the autopilot's position of the UAV (the point it stands on, 0 m up

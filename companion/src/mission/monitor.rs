@@ -98,37 +98,21 @@ impl Monitor {
 
     /// Looks at the newest telemetry; a fault the first time it shows.
     pub fn observe(&mut self, t: &Telemetry) -> Option<Fault> {
-        let link_down = t.link == LinkState::Lost;
-        if link_down != self.link_down {
-            self.link_down = link_down;
-            if link_down {
-                return Some(Fault::VehicleUnavailable { why: "no messages from the autopilot".into() });
-            }
+        if onset(&mut self.link_down, t.link == LinkState::Lost) {
+            return Some(Fault::VehicleUnavailable { why: "no messages from the autopilot".into() });
         }
-        if link_down {
+        if self.link_down {
             return None;
         }
         // Without a fix the position stops being true: nothing can be flown on it.
-        let gps_lost = !gps_ok(t);
-        if gps_lost != self.gps_lost {
-            self.gps_lost = gps_lost;
-            if gps_lost {
-                return Some(Fault::VehicleUnavailable { why: "GPS lost".into() });
-            }
+        if onset(&mut self.gps_lost, !gps_ok(t)) {
+            return Some(Fault::VehicleUnavailable { why: "GPS lost".into() });
         }
-        let failsafe = t.in_failsafe();
-        if failsafe != self.failsafe {
-            self.failsafe = failsafe;
-            if failsafe {
-                return Some(Fault::Failsafe { mode: t.mode.map(str::to_string) });
-            }
+        if onset(&mut self.failsafe, t.in_failsafe()) {
+            return Some(Fault::Failsafe { mode: t.mode.map(str::to_string) });
         }
-        let unhealthy = t.drive_unhealthy();
-        if unhealthy != self.drive_unhealthy {
-            self.drive_unhealthy = unhealthy;
-            if unhealthy {
-                return Some(Fault::DriveFailed { why: "the autopilot reports its motor outputs unhealthy".into() });
-            }
+        if onset(&mut self.drive_unhealthy, t.drive_unhealthy()) {
+            return Some(Fault::DriveFailed { why: "the autopilot reports its motor outputs unhealthy".into() });
         }
         let now = t.vehicle_time_s();
         // After a gap in the telemetry (a link that dropped for a moment) nothing is known
@@ -152,6 +136,13 @@ impl Monitor {
         }
         None
     }
+}
+
+/// Records the condition's new value `now`; true when it has just become true.
+fn onset(was: &mut bool, now: bool) -> bool {
+    let began = now && !*was;
+    *was = now;
+    began
 }
 
 /// Whether the GPS has a 3D fix, or says nothing about it (a vehicle without GPS_RAW_INT).

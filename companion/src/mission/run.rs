@@ -136,6 +136,18 @@ impl MissionRun<'_> {
         self.monitor.method_ended();
     }
 
+    /// The planned energy of these methods in the current plan.
+    fn planned_energy<'l>(&mut self, labels: impl Iterator<Item = &'l str>) -> f64 {
+        // (+ 0.0: an empty sum of f64 is -0.0.)
+        labels.filter_map(|l| self.costs.costing(l).map(|c| c.energy)).sum::<f64>() + 0.0
+    }
+
+    /// The planned energy of what is left of `entries` (methods not finished yet).
+    fn energy_left(&mut self, entries: &[taems::gpgp::ScheduleEntry]) -> f64 {
+        let left: Vec<String> = entries.iter().map(|e| e.label.clone()).filter(|l| !self.finished.contains(l)).collect();
+        self.planned_energy(left.iter().map(String::as_str))
+    }
+
     fn start_method(&mut self, session: &mut AgentSession, label: String, method_name: String) -> anyhow::Result<()> {
         let Some(behaviour) = Behaviour::of_label(&label) else {
             bail!("method `{label}` names no behaviour");
@@ -239,7 +251,6 @@ impl MissionRun<'_> {
                 session.agent_mut().replan(now, &reason);
             }
             Fault::Obstacle { blocks_path, .. } => {
-                self.refresh_runner_map();
                 if blocks_path {
                     // Stop before the replan: planning around it takes a moment.
                     self.stop_running();
@@ -247,13 +258,6 @@ impl MissionRun<'_> {
                 }
             }
             Fault::PeerLost { peer } => session.agent_mut().peer_lost(now, &peer, &reason),
-        }
-    }
-
-    /// The runner plans its legs on the map with every obstacle sensed so far.
-    fn refresh_runner_map(&mut self) {
-        if let Ok(ctx) = self.situation.now() {
-            self.runner = Arc::new(self.runner.with_context(&ctx));
         }
     }
 
@@ -296,15 +300,18 @@ impl MissionRun<'_> {
         }
         self.last_sensed_s = time;
         let names = self.situation.sense(here, self.sensing_range_m);
-        if !names.is_empty() {
-            let blocks_path = self.blocks_remaining_path(session);
-            self.on_fault(session, Fault::Obstacle { names, blocks_path });
+        if names.is_empty() {
+            return;
         }
+        // The map with every obstacle sensed so far: the runner plans its legs on it.
+        let Ok(ctx) = self.situation.now() else { return };
+        self.runner = Arc::new(self.runner.with_context(&ctx));
+        let blocks_path = self.blocks_remaining_path(session, &ctx);
+        self.on_fault(session, Fault::Obstacle { names, blocks_path });
     }
 
     /// Whether a motion this vehicle still has to make crosses an obstacle sensed so far.
-    fn blocks_remaining_path(&mut self, session: &AgentSession) -> bool {
-        let Ok(ctx) = self.situation.now() else { return false };
+    fn blocks_remaining_path(&mut self, session: &AgentSession, ctx: &PlanningContext) -> bool {
         let robot = match self.kind {
             VehicleKind::Multicopter => RobotKind::Uav,
             VehicleKind::Ugv => RobotKind::UgvWithRider,
@@ -340,7 +347,7 @@ impl MissionRun<'_> {
             self.on_fault(session, Fault::BatteryDrain { factor, remaining_pct });
         } else if let (None, Some(pct)) = (&self.running, t.battery.remaining_pct) {
             // Between methods only: a running method's cost is partly spent already.
-            let left: f64 = session.agent().schedule().iter().filter(|e| !self.finished.contains(&e.label)).filter_map(|e| self.costs.costing(&e.label).map(|c| c.energy)).sum();
+            let left = self.energy_left(&session.agent().schedule());
             if pct / 100.0 * self.battery_energy < left {
                 let why = format!("the battery ({pct:.0}% of {:.0}) will not last the {left:.0} the plan still needs", self.battery_energy);
                 // This plan is out of reach; another alternative may not be.
@@ -367,10 +374,9 @@ impl MissionRun<'_> {
                 self.costs.adopt_current();
                 self.runner = Arc::new(self.runner.with_context(&ctx));
                 let alternative: std::collections::BTreeMap<String, String> = alternative.into_iter().collect();
-                // (+ 0.0: an empty sum of f64 is -0.0.)
-                let cost_left = entries.iter().filter(|e| !self.finished.contains(&e.label)).filter_map(|e| self.costs.costing(&e.label).map(|c| c.energy)).sum::<f64>() + 0.0;
+                let cost_left = self.energy_left(&entries);
                 if epoch == 0 {
-                    self.report.planned_cost = entries.iter().filter_map(|e| self.costs.costing(&e.label).map(|c| c.energy)).sum();
+                    self.report.planned_cost = self.planned_energy(entries.iter().map(|e| e.label.as_str()));
                     self.report.planned_path = entries.iter().filter_map(|e| self.costs.costing(&e.label).and_then(|c| c.motion.clone())).flat_map(|m| m.waypoints).map(|p| [p.x, p.y, p.z]).collect();
                     tracing::info!(alternative = ?alternative, planned_cost = self.report.planned_cost, "final schedule agreed");
                 } else if let Some(r) = self.report.replans.iter_mut().rev().find(|r| r.epoch == epoch) {
@@ -479,7 +485,7 @@ pub async fn run_mission(
     // The runner shares the evaluators' geometry: the carried hop it flies is the
     // one they priced, and it is not planned again while the vehicles wait.
     let ctx = situation.current();
-    let runner = Arc::new(MethodRunner { world: ctx.world.clone(), geometry: ctx.geometry.clone(), options: plan_options, executor: companion.executor.clone(), deck: deck.clone() });
+    let runner = Arc::new(MethodRunner::on(&ctx, plan_options, companion.executor.clone(), deck));
     let track = Arc::new(Mutex::new(Track { vehicle: name.clone(), samples: Vec::new() }));
     let sampler = tokio::spawn(sample_track(companion.vehicle.clone(), track.clone()));
     let (done_tx, mut done_rx) = tokio::sync::mpsc::channel(4);
@@ -544,11 +550,7 @@ pub async fn run_mission(
     if let Err(e) = &outcome {
         report.error = Some(format!("{e:#}"));
         run.stop_running();
-        if t.in_failsafe() {
-            tracing::warn!("the autopilot's failsafe acts: leaving the vehicle to it");
-        } else if let Err(e) = companion.vehicle.action().hold().await {
-            tracing::error!("could not hold the vehicle: {e}");
-        }
+        crate::primitives::make_safe(&companion.vehicle, false).await;
     }
     emit(options.progress_json, &ProgressLine::stage(&name, if report.completed { "Done" } else { "Failed" }));
     if let Some(path) = &options.report {

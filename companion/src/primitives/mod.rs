@@ -329,8 +329,9 @@ async fn peer_lost(safety: &SafetyPolicy) -> f64 {
     }
 }
 
-/// Leaves the vehicle safe: hold position (flying or driving), or land if asked.
-async fn make_safe(vehicle: &Vehicle, land: bool) {
+/// Leaves the vehicle safe: hold position (flying or driving), or land if asked; nothing
+/// while its link is down or its autopilot's failsafe acts.
+pub(crate) async fn make_safe(vehicle: &Vehicle, land: bool) {
     let t = vehicle.snapshot();
     if t.link != LinkState::Up {
         tracing::warn!("link to the autopilot is down: nothing can be commanded; the autopilot's failsafe applies");
