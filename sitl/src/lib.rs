@@ -13,4 +13,4 @@ pub mod serve;
 pub mod sim;
 
 pub use boot::{BootOffset, BootTimes};
-pub use sim::{SimOptions, Simulation, Summary};
+pub use sim::{SimOptions, Simulation, Summary, ValveSummary};

@@ -45,10 +45,25 @@ pub struct Summary {
     pub sim_time_s: f64,
     pub vehicles: BTreeMap<String, VehicleSummary>,
     pub collisions: u32,
+    /// The scenario's first (or only) valve: its angle and whether it was turned.
     pub valve_deg: f64,
     pub valve_turned: bool,
+    /// Every valve of the scenario, in its order (the first is the one above).
+    pub valves: Vec<ValveSummary>,
     /// Each injected fault (by `--fault` or by parameter): kind, vehicle, start_s, end_s, value.
     pub faults: Vec<FaultRecord>,
+}
+
+/// One valve at the end of the run.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ValveSummary {
+    pub name: String,
+    /// Degrees, positive = turned left.
+    pub angle_deg: f64,
+    /// At least one turn was completed.
+    pub turned: bool,
+    /// The vehicle that completed the last turn.
+    pub turned_by: Option<String>,
 }
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -221,12 +236,26 @@ impl Simulation {
                 (v.spec.name.clone(), s)
             })
             .collect();
+        let valves: Vec<ValveSummary> = self
+            .world
+            .scenario
+            .valves
+            .iter()
+            .zip(&self.world.valves)
+            .map(|(spec, state)| ValveSummary {
+                name: spec.name.clone(),
+                angle_deg: state.angle_deg,
+                turned: state.turned,
+                turned_by: state.turned_by.and_then(|i| self.world.vehicles.get(i)).map(|v| v.spec.name.clone()),
+            })
+            .collect();
         Summary {
             sim_time_s: self.world.now_us as f64 * 1e-6,
             vehicles,
             collisions: self.world.collisions,
-            valve_deg: self.world.valve.angle_deg,
-            valve_turned: self.world.valve.turned,
+            valve_deg: valves.first().map_or(0.0, |v| v.angle_deg),
+            valve_turned: valves.first().is_some_and(|v| v.turned),
+            valves,
             faults: self.fault_records.clone(),
         }
     }

@@ -307,7 +307,7 @@ fn ride_perch_lift_release_and_turn_the_valve() {
     h.run_s(5.0);
     assert_eq!(h.command(UAV, MavCmd::MAV_CMD_USER_1, [90.0, 2.0, 0., 0., 0., 0., 0.]), 4, "not gripped yet");
     // The grip point is where the UAV's centre goes: its position is one radius lower.
-    let grip = h.sim.world.scenario.valve.grip_point - Vector3::z() * h.sim.world.vehicles[UAV].spec.radius;
+    let grip = h.sim.world.scenario.valve().grip_point - Vector3::z() * h.sim.world.vehicles[UAV].spec.radius;
     h.goto(UAV, grip);
     h.run_s(10.0);
     assert!((h.pos(UAV) - grip).norm() < 0.3, "at the grip point: {:?}", h.pos(UAV));

@@ -204,8 +204,8 @@ async fn uav_grips_and_turns_the_valve_and_a_refusal_speaks_the_vehicles_words()
         assert!(said.contains(&reason), "the reason {reason:?} is what the vehicle said: {said:?}");
         // Planners move the UAV's centre; the autopilot's position is one radius lower.
         let up = nalgebra::Vector3::z() * uav_spec.radius;
-        let grip = scenario.valve.grip_point - up;
-        let path = plan(RobotKind::Uav, pos(&c.vehicle) + up, scenario.valve.grip_point).into_iter().map(|p| p - up).collect();
+        let grip = scenario.valve().grip_point - up;
+        let path = plan(RobotKind::Uav, pos(&c.vehicle) + up, scenario.valve().grip_point).into_iter().map(|p| p - up).collect();
         run(&c.executor, Primitive::FlyPath { path }).await;
         run(&c.executor, Primitive::GripValve { grip_point: grip, settle_s: uav_spec.manipulation.grip_duration_s + 0.5 }).await;
         run(&c.executor, Primitive::TurnValve { degrees: 90.0, duration_s: 0.0 }).await;

@@ -149,7 +149,7 @@ fn mission() -> Mission {
         Obstacle { name: "pipe".into(), shape: Shape::Cylinder { from: Vector3::new(25.0, 0.0, 0.5), to: Vector3::new(30.0, 18.0, 0.5), radius: 0.3 }, hidden: false },
         Obstacle { name: "tank".into(), shape: Shape::Cylinder { from: Vector3::new(5.0, 15.0, 0.0), to: Vector3::new(5.0, 15.0, 3.0), radius: 1.5 }, hidden: false },
     ];
-    scenario.valve.grip_point = Vector3::new(35.0, 5.0, 1.8);
+    scenario.valves[0].grip_point = Vector3::new(35.0, 5.0, 1.8);
     assert_eq!(scenario.vehicles.iter().map(|v| v.name.as_str()).collect::<Vec<_>>(), ["uav", "ugv"]);
     let times = || (0..=40).map(f64::from);
     let tracks = vec![

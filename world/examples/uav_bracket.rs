@@ -37,7 +37,7 @@ fn main() {
             let world = World::new(&yard);
             let Some(uav) = yard.first_of_kind(VehicleKind::Multicopter) else { return };
             let from = Vector3::new(uav.start.x, uav.start.y, 1.0);
-            let to = yard.valve.grip_point;
+            let to = yard.valve().grip_point;
             for &b in &budgets {
                 let options = PlanOptions { budget: Duration::from_secs_f64(b), ..PlanOptions::default() };
                 let t = Instant::now();

@@ -82,7 +82,7 @@ fn main() {
             let run = |ms: u64| {
                 let options = PlanOptions { budget: Duration::from_millis(ms), ..PlanOptions::default() };
                 let t = Instant::now();
-                let path = plan_path(&world, RobotKind::Ugv, ugv.start, yard.valve.ugv_goal, &options);
+                let path = plan_path(&world, RobotKind::Ugv, ugv.start, yard.valve().ugv_goal, &options);
                 (t.elapsed().as_secs_f64() * 1e3, path)
             };
             if args.profile_loops > 0 {

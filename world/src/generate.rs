@@ -15,7 +15,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::frame::GeoOrigin;
-use crate::scenario::{Bounds, Obstacle, Scenario, Shape, Valve, Vehicle, VehicleKind};
+use crate::scenario::{Bounds, Obstacle, Scenario, Shape, Valve, Vehicle, VehicleKind, DEFAULT_VALVE_NAME};
 
 /// How a random yard is drawn.
 #[derive(Debug, Clone, PartialEq)]
@@ -79,6 +79,7 @@ pub fn random_yard_with(seed: u64, obstacles: usize, o: &YardOptions) -> Scenari
         };
     }
     let valve = Valve {
+        name: DEFAULT_VALVE_NAME.to_string(),
         handle: Vector3::new(sx - 2.0, sy - 3.0, 1.8),
         grip_point: Vector3::new(sx - 3.0, sy - 3.0, 1.8),
         ugv_goal: Vector3::new(sx - 3.5, sy - 3.0, 0.0),
@@ -86,16 +87,81 @@ pub fn random_yard_with(seed: u64, obstacles: usize, o: &YardOptions) -> Scenari
     let max_radius = vehicles.iter().map(|v| v.radius).fold(0.0, f64::max);
     let mut keep_clear: Vec<Vector3<f64>> = vehicles.iter().map(|v| v.start).collect();
     keep_clear.extend([valve.grip_point, valve.ugv_goal]);
-    let clear = max_radius + o.keep_out_m;
-
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let out = draw_obstacles(&mut rng, obstacles, o, &keep_clear, max_radius + o.keep_out_m);
+    Scenario {
+        name: format!("random_yard_s{seed}_n{obstacles}"),
+        bounds: Bounds { min: Vector3::zeros(), max: o.size },
+        obstacles: out,
+        valves: vec![valve],
+        vehicles,
+        origin: reference.origin,
+    }
+}
+
+/// A random yard for a fleet: `uavs` multicopters and `ugvs` UGVs (the reference
+/// yard's figures, named `uav1`…, `ugv1`…) starting in pairs along the west edge,
+/// a UGV beside each UAV, and `valves` valves (`v1`…) at least 8 m apart, each on
+/// a post facing west (its grip point in front, the UGV's goal below that), with
+/// `obstacles` obstacles drawn as in [`random_yard_with`] clear of all of them.
+pub fn random_fleet_yard(seed: u64, obstacles: usize, uavs: usize, ugvs: usize, valves: usize, o: &YardOptions) -> Scenario {
+    let reference = Scenario::builtin();
+    let of = |kind: VehicleKind| reference.vehicles.iter().find(|v| v.kind == kind).cloned();
+    let (Some(uav), Some(ugv)) = (of(VehicleKind::Multicopter), of(VehicleKind::Ugv)) else {
+        return random_yard_with(seed, obstacles, o);
+    };
+    let mut vehicles = Vec::new();
+    for k in 0..uavs.max(ugvs) {
+        let y = 3.0 + 7.0 * k as f64;
+        if k < uavs {
+            vehicles.push(Vehicle { name: format!("uav{}", k + 1), start: Vector3::new(3.0, y + 2.5, 0.0), ..uav.clone() });
+        }
+        if k < ugvs {
+            vehicles.push(Vehicle { name: format!("ugv{}", k + 1), start: Vector3::new(3.0, y, 0.0), ..ugv.clone() });
+        }
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (sx, sy) = (o.size.x, o.size.y);
+    let mut placed: Vec<Valve> = Vec::new();
+    let mut tries = 0;
+    while placed.len() < valves && tries < 10_000 {
+        tries += 1;
+        let grip = Vector3::new(rng.random_range(0.2 * sx..sx - 3.0), rng.random_range(4.0..sy - 4.0), 1.8);
+        let apart = placed.iter().all(|v| (v.grip_point - grip).xy().norm() >= 8.0) && vehicles.iter().all(|v| (v.start - grip).xy().norm() >= 8.0);
+        if apart {
+            let name = format!("v{}", placed.len() + 1);
+            placed.push(Valve { name, handle: grip + Vector3::new(0.9, 0.0, 0.0), grip_point: grip, ugv_goal: Vector3::new(grip.x - 0.5, grip.y, 0.0) });
+        }
+    }
+    let max_radius = vehicles.iter().map(|v| v.radius).fold(0.0, f64::max);
+    let mut keep_clear: Vec<Vector3<f64>> = vehicles.iter().map(|v| v.start).collect();
+    keep_clear.extend(placed.iter().flat_map(|v| [v.grip_point, v.ugv_goal, v.handle]));
+    let mut out = draw_obstacles(&mut rng, obstacles, o, &keep_clear, max_radius + o.keep_out_m);
+    for v in &placed {
+        let (x, y) = (v.handle.x + 0.1, v.handle.y);
+        let shape = Shape::Box { min: Vector3::new(x, y - 0.6, 0.0), max: Vector3::new(x + 0.4, y + 0.6, 3.0) };
+        out.push(Obstacle { name: format!("{}_post", v.name), shape, hidden: false });
+    }
+    Scenario {
+        name: format!("fleet_yard_s{seed}_n{obstacles}_{uavs}uav_{ugvs}ugv_{valves}v"),
+        bounds: Bounds { min: Vector3::zeros(), max: o.size },
+        obstacles: out,
+        valves: placed,
+        vehicles,
+        origin: reference.origin,
+    }
+}
+
+/// `obstacles` obstacles drawn inside the blocks, none within `clear` of a point of
+/// `keep_clear` (horizontally); fewer if the blocks are full.
+fn draw_obstacles(rng: &mut ChaCha8Rng, obstacles: usize, o: &YardOptions, keep_clear: &[Vector3<f64>], clear: f64) -> Vec<Obstacle> {
     let blocks = block_cells(o);
     let mut out = Vec::with_capacity(obstacles);
     let mut attempts = 0usize;
     while out.len() < obstacles && attempts < obstacles * 1000 + 1000 {
         attempts += 1;
         let (lo, hi) = blocks[rng.random_range(0..blocks.len())];
-        let mut shape = draw_shape(&mut rng, o, lo, hi);
+        let mut shape = draw_shape(rng, o, lo, hi);
         // (The default draws no extra number, so its yards stay as they were.)
         if let Shape::Box { min, max } = shape
             && o.cluster_fraction > 0.0
@@ -103,7 +169,7 @@ pub fn random_yard_with(seed: u64, obstacles: usize, o: &YardOptions) -> Scenari
             && rng.random_range(0.0..1.0) < o.cluster_fraction
         {
             let Obstacle { shape: other, .. } = &out[rng.random_range(0..out.len())];
-            shape = against(&mut rng, other, max - min).unwrap_or(shape);
+            shape = against(rng, other, max - min).unwrap_or(shape);
         }
         let (a, b) = shape.aabb();
         let within = |(lo, hi): &((f64, f64), (f64, f64))| a.x >= lo.0 - 1e-9 && a.y >= lo.1 - 1e-9 && b.x <= hi.0 + 1e-9 && b.y <= hi.1 + 1e-9;
@@ -118,14 +184,7 @@ pub fn random_yard_with(seed: u64, obstacles: usize, o: &YardOptions) -> Scenari
             out.push(Obstacle { name: format!("o{}", out.len()), shape, hidden: false });
         }
     }
-    Scenario {
-        name: format!("random_yard_s{seed}_n{obstacles}"),
-        bounds: Bounds { min: Vector3::zeros(), max: o.size },
-        obstacles: out,
-        valve,
-        vehicles,
-        origin: reference.origin,
-    }
+    out
 }
 
 /// The blocks between the roads, as (min x, min y), (max x, max y).
@@ -226,8 +285,12 @@ impl Scenario {
                 }
             }
         }
-        let v = &self.valve;
-        let _ = writeln!(t, "[valve]\nhandle = {}\ngrip_point = {}\nugv_goal = {}\n", vec3(v.handle), vec3(v.grip_point), vec3(v.ugv_goal));
+        // One valve as the single [valve] table, several as named [[valve]] tables.
+        let header = if self.valves.len() == 1 { "[valve]" } else { "[[valve]]" };
+        for v in &self.valves {
+            let (name, handle, grip, goal) = (quoted(&v.name), vec3(v.handle), vec3(v.grip_point), vec3(v.ugv_goal));
+            let _ = writeln!(t, "{header}\nname = {name}\nhandle = {handle}\ngrip_point = {grip}\nugv_goal = {goal}\n");
+        }
         for v in &self.vehicles {
             let _ = writeln!(t, "[[vehicle]]\nname = {}\nkind = \"{}\"\nstart = {}", quoted(&v.name), v.kind, vec3(v.start));
             let _ = writeln!(t, "radius = {}\nmax_speed = {}\nmax_accel = {}", num(v.radius), num(v.max_speed_m_s), num(v.max_accel_m_s2));
@@ -284,7 +347,7 @@ mod tests {
             for v in &s.vehicles {
                 assert!(clear(v.start, v.radius), "{} start", v.name);
             }
-            assert!(clear(s.valve.grip_point, 0.5) && clear(s.valve.ugv_goal, 0.4));
+            assert!(clear(s.valve().grip_point, 0.5) && clear(s.valve().ugv_goal, 0.4));
             assert!(s.obstacles.iter().all(|o| {
                 let (a, b) = o.shape.aabb();
                 s.bounds.contains(a) && s.bounds.contains(b)

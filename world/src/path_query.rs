@@ -98,9 +98,9 @@ pub fn run(scenario: &Scenario, request: &PathRequest) -> Result<PathReport, Pat
     };
     let to = match (request.to, kind) {
         (Some(p), _) => p,
-        (None, RobotKind::Ugv | RobotKind::UgvWithRider) => scenario.valve.ugv_goal,
-        (None, RobotKind::Uav) => scenario.valve.grip_point,
-        (None, RobotKind::UavCarryingUgv) => crate::lift::carry_point_over(&world, scenario.valve.ugv_goal)?,
+        (None, RobotKind::Ugv | RobotKind::UgvWithRider) => scenario.valve().ugv_goal,
+        (None, RobotKind::Uav) => scenario.valve().grip_point,
+        (None, RobotKind::UavCarryingUgv) => crate::lift::carry_point_over(&world, scenario.valve().ugv_goal)?,
     };
     let options = PlanOptions {
         planner: request.planner.clone(),

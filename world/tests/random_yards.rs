@@ -14,12 +14,12 @@ fn ugv_paths_in_random_yards_are_valid_shortest_and_repeatable() {
         let w = World::new(&s);
         let from = s.first_of_kind(VehicleKind::Ugv).unwrap().start;
         let o = PlanOptions { budget: Duration::from_secs(5), ..PlanOptions::default() };
-        let p = plan_path(&w, RobotKind::Ugv, from, s.valve.ugv_goal, &o).unwrap();
+        let p = plan_path(&w, RobotKind::Ugv, from, s.valve().ugv_goal, &o).unwrap();
         assert_eq!(p.planner, "visibility");
         assert!(p.optimal, "{n} obstacles: not proven shortest");
         assert!(w.path_valid(w.robot(RobotKind::Ugv).unwrap(), &p.waypoints, 0.0));
-        assert!(p.length_m >= (s.valve.ugv_goal - from).norm());
-        let again = plan_path(&w, RobotKind::Ugv, from, s.valve.ugv_goal, &o).unwrap();
+        assert!(p.length_m >= (s.valve().ugv_goal - from).norm());
+        let again = plan_path(&w, RobotKind::Ugv, from, s.valve().ugv_goal, &o).unwrap();
         assert_eq!(again.waypoints, p.waypoints, "the second query (cached index) gives the same path");
     }
 }
@@ -32,7 +32,7 @@ fn a_short_budget_gives_a_path_or_one_clear_line_and_never_hangs() {
     for ms in [0, 2, 10] {
         let o = PlanOptions { budget: Duration::from_millis(ms), ..PlanOptions::default() };
         let t = Instant::now();
-        match plan_path(&w, RobotKind::Ugv, from, s.valve.ugv_goal, &o) {
+        match plan_path(&w, RobotKind::Ugv, from, s.valve().ugv_goal, &o) {
             Ok(p) => assert!(w.path_valid(w.robot(RobotKind::Ugv).unwrap(), &p.waypoints, 0.0)),
             Err(e) => {
                 let e = e.to_string();

@@ -36,7 +36,7 @@ fn long_search(w: &World, kind: RobotKind, from: Vector3<f64>, to: Vector3<f64>,
 fn ugv_start_to_goal_is_within_0_2_percent_of_the_disc_optimum() {
     let (s, w) = yard();
     let ugv = s.first_of_kind(VehicleKind::Ugv).unwrap();
-    let p = plan_path(&w, RobotKind::Ugv, ugv.start, s.valve.ugv_goal, &PlanOptions::default()).unwrap();
+    let p = plan_path(&w, RobotKind::Ugv, ugv.start, s.valve().ugv_goal, &PlanOptions::default()).unwrap();
     assert_eq!(p.planner, "visibility");
     assert!(p.length_m >= UGV_DISC_OPTIMUM_M - 0.002, "{}", p.length_m);
     assert!(p.length_m <= UGV_DISC_OPTIMUM_M * 1.002, "{}", p.length_m);
@@ -49,13 +49,13 @@ fn ugv_start_to_goal_is_within_0_2_percent_of_the_disc_optimum() {
 fn uav_lifted_start_to_grip_point_with_and_without_extra_clearance() {
     let (s, w) = yard();
     let from = lifted_uav_start(&s);
-    let p = plan_path(&w, RobotKind::Uav, from, s.valve.grip_point, &PlanOptions::default()).unwrap();
+    let p = plan_path(&w, RobotKind::Uav, from, s.valve().grip_point, &PlanOptions::default()).unwrap();
     assert_eq!(p.waypoints.len(), 2, "the straight line is free");
     assert!((p.length_m - UAV_STRAIGHT_M).abs() < 1e-3, "{}", p.length_m);
 
     let o = PlanOptions { clearance_m: 0.5, ..PlanOptions::default() };
-    let p = plan_path(&w, RobotKind::Uav, from, s.valve.grip_point, &o).unwrap();
-    let best = long_search(&w, RobotKind::Uav, from, s.valve.grip_point, 0.5).length_m.min(UAV_CLEARANCE_BOX_OPTIMUM_M);
+    let p = plan_path(&w, RobotKind::Uav, from, s.valve().grip_point, &o).unwrap();
+    let best = long_search(&w, RobotKind::Uav, from, s.valve().grip_point, 0.5).length_m.min(UAV_CLEARANCE_BOX_OPTIMUM_M);
     assert!(p.length_m >= UAV_STRAIGHT_M - 1e-3, "{}", p.length_m);
     assert!(p.length_m <= best * 1.005, "{} vs best known {best}", p.length_m);
     assert!(w.path_valid(w.robot(RobotKind::Uav).unwrap(), &p.waypoints, 0.5));
@@ -65,7 +65,7 @@ fn uav_lifted_start_to_grip_point_with_and_without_extra_clearance() {
 fn the_ugv_is_blocked_by_the_pipeline_and_carried_across_it() {
     let (s, w) = yard();
     let ugv = s.first_of_kind(VehicleKind::Ugv).unwrap();
-    let b = first_obstacle_on_line(&w, RobotKind::Ugv, ugv.start, s.valve.ugv_goal, LIFT_STANDOFF_M).unwrap().unwrap();
+    let b = first_obstacle_on_line(&w, RobotKind::Ugv, ugv.start, s.valve().ugv_goal, LIFT_STANDOFF_M).unwrap().unwrap();
     assert_eq!(b.obstacle, "pipeline");
     // The UGV (radius 0.4) stops the standoff before the pipeline's face at x = 14.7 and is set
     // down the standoff past the far face at x = 15.3, on the straight line y = 3.
@@ -105,7 +105,7 @@ fn the_ugv_is_blocked_by_the_pipeline_and_carried_across_it() {
 #[test]
 fn the_straight_way_of_the_uav_is_clear() {
     let (s, w) = yard();
-    assert_eq!(first_obstacle_on_line(&w, RobotKind::Uav, lifted_uav_start(&s), s.valve.grip_point, 0.1).unwrap(), None);
+    assert_eq!(first_obstacle_on_line(&w, RobotKind::Uav, lifted_uav_start(&s), s.valve().grip_point, 0.1).unwrap(), None);
 }
 
 #[test]
@@ -125,7 +125,7 @@ fn path_query_defaults_and_json_shape() {
     let req = PathRequest { vehicle: PathVehicle::Uav, ..req };
     let report = path_query::run(&s, &req).unwrap();
     assert_eq!(report.path.waypoints[0], Vector3::new(3.0, 5.5, 1.0));
-    assert_eq!(*report.path.waypoints.last().unwrap(), s.valve.grip_point);
+    assert_eq!(*report.path.waypoints.last().unwrap(), s.valve().grip_point);
 
     // The UGV "carrying" has the UAV on its deck: a wider body, so a longer way.
     let ridden = PathRequest { vehicle: PathVehicle::Ugv, carrying: true, ..req.clone() };

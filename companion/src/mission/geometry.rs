@@ -101,7 +101,7 @@ impl MissionGeometry {
             world,
             uav: &geometry.uav,
             ugv: &geometry.ugv,
-            goal: scenario.valve.ugv_goal,
+            goal: scenario.valve().ugv_goal,
             clearance_m: EXECUTION_CLEARANCE_M,
             standoff_m: EXECUTION_CLEARANCE_M + 0.1,
             options: &options,
@@ -131,7 +131,7 @@ impl MissionGeometry {
         let uav = scenario.first_of_kind(VehicleKind::Multicopter).ok_or(GeometryError::Missing(VehicleKind::Multicopter))?.clone();
         let ugv = scenario.first_of_kind(VehicleKind::Ugv).ok_or(GeometryError::Missing(VehicleKind::Ugv))?.clone();
         let deck_offset = Vector3::new(0.0, 0.0, ugv.deck_height_m + uav.radius);
-        Ok(MissionGeometry { uav, ugv, deck_offset, grip_point: scenario.valve.grip_point, ugv_goal: scenario.valve.ugv_goal, lift: None })
+        Ok(MissionGeometry { uav, ugv, deck_offset, grip_point: scenario.valve().grip_point, ugv_goal: scenario.valve().ugv_goal, lift: None })
     }
 
     /// The UAV's centre standing on the deck of a UGV whose floor point is `ugv`.

@@ -194,7 +194,7 @@ pub fn map_svg(path: &Path, scenario: &Scenario, planned: &[(String, Vec<Vec<[f6
             placed.push((label_x, label_y));
             chart.draw_series(std::iter::once(Text::new(o.name.clone(), (label_x, label_y), ("sans-serif", 11))))?;
         }
-        let v = scenario.valve.handle;
+        let v = scenario.valve().handle;
         chart.draw_series(std::iter::once(Circle::new((v.x, v.y), 6, RED.filled())))?;
         chart.draw_series(std::iter::once(Text::new("valve", (v.x - 3.0, v.y + 1.0), ("sans-serif", 13))))?;
         for (i, veh) in scenario.vehicles.iter().enumerate() {

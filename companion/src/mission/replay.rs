@@ -231,7 +231,7 @@ fn data(r: &Replay<'_>) -> Data {
         name: r.scenario.name.clone(),
         bounds: [xyz(&b.min), xyz(&b.max)],
         obstacles: r.scenario.obstacles.iter().map(obstacle).collect(),
-        valve: xyz(&r.scenario.valve.grip_point),
+        valve: xyz(&r.scenario.valve().grip_point),
         vehicles,
         marks,
         duration,

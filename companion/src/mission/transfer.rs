@@ -220,7 +220,7 @@ mod tests {
             world: &world,
             uav: s.first_of_kind(VehicleKind::Multicopter).unwrap(),
             ugv: s.first_of_kind(VehicleKind::Ugv).unwrap(),
-            goal: s.valve.ugv_goal,
+            goal: s.valve().ugv_goal,
             clearance_m: EXECUTION_CLEARANCE_M,
             standoff_m: EXECUTION_CLEARANCE_M + 0.1,
             options: &options,
@@ -236,7 +236,7 @@ mod tests {
         let s = Scenario::builtin();
         let world = World::new(&s);
         let ugv = s.first_of_kind(VehicleKind::Ugv).unwrap();
-        let b = first_obstacle_on_line(&world, RobotKind::UgvWithRider, ugv.start, s.valve.ugv_goal, EXECUTION_CLEARANCE_M + 0.1).unwrap().unwrap();
+        let b = first_obstacle_on_line(&world, RobotKind::UgvWithRider, ugv.start, s.valve().ugv_goal, EXECUTION_CLEARANCE_M + 0.1).unwrap().unwrap();
         let (chosen, paper, rated, n) = chosen_and_paper(&s);
         assert_eq!((paper.pick_up, paper.set_down, paper.obstacle.as_str()), (b.front_point, b.far_point, b.obstacle.as_str()));
         assert!(n > 1 && n <= MAX_CANDIDATES, "{n}");

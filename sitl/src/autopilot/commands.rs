@@ -117,8 +117,9 @@ impl Autopilot {
             }
             MavCmd::MAV_CMD_DO_GRIPPER if copter => self.gripper(p[1], world),
             MavCmd::MAV_CMD_USER_1 if copter => match world.turn_valve(self.index, p[0], p[1]) {
-                Ok(()) => {
-                    self.say(MavSeverity::MAV_SEVERITY_INFO, &format!("Valve: turning by {:.0} deg", p[0]));
+                Ok(k) => {
+                    let which = self.valve_suffix(k);
+                    self.say(MavSeverity::MAV_SEVERITY_INFO, &format!("Valve: turning by {:.0} deg{which}", p[0]));
                     MAV_RESULT_ACCEPTED
                 }
                 Err(e) => self.refuse(MAV_RESULT_FAILED, &e.to_string()),
@@ -263,8 +264,9 @@ impl Autopilot {
                     self.say(MavSeverity::MAV_SEVERITY_INFO, &format!("Gripper: grabbing {name}"));
                     MAV_RESULT_ACCEPTED
                 }
-                Ok(GripTarget::Valve) => {
-                    self.say(MavSeverity::MAV_SEVERITY_INFO, "Gripper: grabbing valve");
+                Ok(GripTarget::Valve(k)) => {
+                    let what = self.valve_label(k);
+                    self.say(MavSeverity::MAV_SEVERITY_INFO, &format!("Gripper: grabbing {what}"));
                     MAV_RESULT_ACCEPTED
                 }
                 Err(e) => self.refuse(MAV_RESULT_FAILED, &e.to_string()),

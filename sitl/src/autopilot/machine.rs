@@ -75,6 +75,8 @@ pub struct Autopilot {
     next_named_us: u64,
     last_valve_deg: f64,
     last_valve_report_us: u64,
+    /// The scenario's valve names, for the texts (a single valve goes unnamed).
+    valve_names: Vec<String>,
     due: Vec<u32>,
     /// The stored mission and its transfers; AUTO's progress through it.
     pub(super) missions: Missions,
@@ -124,6 +126,7 @@ impl Autopilot {
             next_named_us: 0,
             last_valve_deg: 0.0,
             last_valve_report_us: 0,
+            valve_names: world.scenario.valves.iter().map(|v| v.name.clone()).collect(),
             due: Vec::new(),
             missions: Missions::default(),
             auto: AutoState::default(),
@@ -220,14 +223,21 @@ impl Autopilot {
             PhysicsEvent::Gripped { target, .. } => {
                 let text = match target {
                     GripTarget::Ugv(_) => "Gripper: grabbed UGV (perched)".to_string(),
-                    GripTarget::Valve => "Gripper: grabbed valve".to_string(),
+                    GripTarget::Valve(k) => format!("Gripper: grabbed {}", self.valve_label(*k)),
                 };
                 self.say(MAV_SEVERITY_INFO, &text);
             }
-            PhysicsEvent::Released { target, .. } => self.say(MAV_SEVERITY_INFO, &format!("Gripper: released {target}")),
-            PhysicsEvent::GripLost { target, .. } => self.say(MAV_SEVERITY_WARNING, &format!("Gripper: lost the {target}")),
-            PhysicsEvent::ValveTurned { angle_deg, .. } => {
-                self.say(MAV_SEVERITY_INFO, &format!("Valve turned to {angle_deg:.0} deg"));
+            PhysicsEvent::Released { target, .. } => {
+                let what = self.target_label(*target);
+                self.say(MAV_SEVERITY_INFO, &format!("Gripper: released {what}"));
+            }
+            PhysicsEvent::GripLost { target, .. } => {
+                let what = self.target_label(*target);
+                self.say(MAV_SEVERITY_WARNING, &format!("Gripper: lost the {what}"));
+            }
+            PhysicsEvent::ValveTurned { valve, angle_deg, .. } => {
+                let which = self.valve_suffix(*valve);
+                self.say(MAV_SEVERITY_INFO, &format!("Valve turned to {angle_deg:.0} deg{which}"));
             }
         }
     }
@@ -453,7 +463,8 @@ impl Autopilot {
             let hb = telemetry::heartbeat(&self.status());
             self.send(Destination::All, hb);
         }
-        let valve_deg = world.valve.angle_deg;
+        // The valve this copter grips or last gripped (the first one before that).
+        let (valve_deg, valve_turning) = world.valve_of(self.index).map_or((0.0, false), |(_, v)| (v.angle_deg, v.turn.is_some()));
         let valve_changed = (valve_deg - self.last_valve_deg).abs() >= VALVE_REPORT_STEP_DEG
             && now_us.saturating_sub(self.last_valve_report_us) >= VALVE_REPORT_MIN_US;
         let is_copter = self.kind == VehicleKind::Multicopter;
@@ -464,7 +475,7 @@ impl Autopilot {
                 self.send(Destination::All, telemetry::named_value("grip", self.gripper_code as f64, now_us));
                 self.report_valve(valve_deg, now_us);
             }
-        } else if is_copter && (valve_changed || (valve_deg != self.last_valve_deg && world.valve.turn.is_none())) {
+        } else if is_copter && (valve_changed || (valve_deg != self.last_valve_deg && !valve_turning)) {
             self.report_valve(valve_deg, now_us);
         }
         let mut due = std::mem::take(&mut self.due);
@@ -481,6 +492,29 @@ impl Autopilot {
             }
         }
         self.due = due;
+    }
+
+    /// "valve", or "valve NAME" when the scenario has several.
+    pub(super) fn valve_label(&self, k: usize) -> String {
+        match self.valve_names.get(k) {
+            Some(name) if self.valve_names.len() > 1 => format!("valve {name}"),
+            _ => "valve".to_string(),
+        }
+    }
+
+    /// "", or " (NAME)" when the scenario has several valves.
+    pub(super) fn valve_suffix(&self, k: usize) -> String {
+        match self.valve_names.get(k) {
+            Some(name) if self.valve_names.len() > 1 => format!(" ({name})"),
+            _ => String::new(),
+        }
+    }
+
+    fn target_label(&self, target: GripTarget) -> String {
+        match target {
+            GripTarget::Valve(k) => self.valve_label(k),
+            other => other.to_string(),
+        }
     }
 
     fn report_valve(&mut self, valve_deg: f64, now_us: u64) {

@@ -1,5 +1,5 @@
 //! The mission's couplings between bodies: the gripper (perch on a UGV's deck,
-//! hold the valve), and the valve itself.
+//! hold a valve), and the valves themselves.
 
 use std::fmt;
 
@@ -8,14 +8,15 @@ use std::fmt;
 pub enum GripTarget {
     /// The UGV with this vehicle index (perched on its deck).
     Ugv(usize),
-    Valve,
+    /// The valve with this index in the scenario's `valves`.
+    Valve(usize),
 }
 
 impl fmt::Display for GripTarget {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             GripTarget::Ugv(_) => f.write_str("UGV"),
-            GripTarget::Valve => f.write_str("valve"),
+            GripTarget::Valve(_) => f.write_str("valve"),
         }
     }
 }
@@ -42,13 +43,13 @@ impl Gripper {
     }
 
     /// The value streamed as NAMED_VALUE_FLOAT "grip": 0 open, 1 closing or
-    /// opening, 2 holding a UGV, 3 holding the valve.
+    /// opening, 2 holding a UGV, 3 holding a valve.
     pub fn code(&self) -> f32 {
         match self {
             Gripper::Open => 0.0,
             Gripper::Closing { .. } | Gripper::Opening { .. } => 1.0,
             Gripper::Holding(GripTarget::Ugv(_)) => 2.0,
-            Gripper::Holding(GripTarget::Valve) => 3.0,
+            Gripper::Holding(GripTarget::Valve(_)) => 3.0,
         }
     }
 }
@@ -59,7 +60,7 @@ impl Gripper {
 pub enum CouplingError {
     #[error("Gripper: busy")]
     Busy,
-    /// Neither landed on a deck nor within this many metres of the valve's grip point.
+    /// Neither landed on a deck nor within this many metres of a valve's grip point.
     #[error("Gripper: nothing to grip here")]
     NothingToGrip(f64),
     #[error("Gripper: set the UGV down before release")]
@@ -84,6 +85,7 @@ pub struct Turn {
     pub end_us: u64,
 }
 
+/// One valve of the scenario: its angle, a turn in progress, who turned it.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ValveState {
     /// Positive = turned left (counter-clockwise seen from the UAV).
@@ -91,6 +93,8 @@ pub struct ValveState {
     pub turn: Option<Turn>,
     /// At least one turn has been completed.
     pub turned: bool,
+    /// The vehicle (index) that completed the last turn.
+    pub turned_by: Option<usize>,
 }
 
 impl ValveState {
@@ -101,6 +105,7 @@ impl ValveState {
             self.angle_deg = turn.to_deg;
             self.turn = None;
             self.turned = true;
+            self.turned_by = Some(turn.by_vehicle);
             return Some(turn);
         }
         let span = (turn.end_us - turn.start_us).max(1) as f64;
@@ -131,6 +136,18 @@ mod tests {
         assert!(v.advance(3_000_000).is_some());
         assert_eq!(v.angle_deg, 90.0);
         assert!(v.turned);
+        assert_eq!(v.turned_by, Some(0));
         assert_eq!(v.advance(4_000_000), None);
+    }
+
+    #[test]
+    fn each_valve_keeps_its_own_angle_and_turner() {
+        let mut valves = vec![ValveState::default(), ValveState::default()];
+        valves[1].turn = Some(Turn { by_vehicle: 2, from_deg: 0.0, to_deg: -45.0, start_us: 0, end_us: 1_000_000 });
+        for v in &mut valves {
+            v.advance(1_000_000);
+        }
+        assert_eq!(valves[0], ValveState::default(), "the other valve is untouched");
+        assert!(valves[1].turned && valves[1].turned_by == Some(2) && valves[1].angle_deg == -45.0);
     }
 }

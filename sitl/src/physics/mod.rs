@@ -1,6 +1,6 @@
 //! The physics of the yard: every vehicle's body and controllers, stepped at a
 //! fixed 400 Hz in simulated time, with ground and deck contact, the gripper
-//! and valve couplings, collisions with the scenario's obstacles and the
+//! and the couplings to the scenario's valves, collisions with the scenario's obstacles and the
 //! energy drawn. No I/O, no clock: [`World::step`] is the only way time passes.
 
 pub mod coupling;
@@ -22,7 +22,7 @@ use ugv::{Ugv, UgvParams};
 /// The fixed physics step: 400 Hz.
 pub const STEP_US: u64 = 2_500;
 const STEP_S: f64 = STEP_US as f64 * 1e-6;
-/// How close to the valve's grip point the UAV must hover to grip it.
+/// How close to a valve's grip point the UAV must hover to grip it.
 pub const VALVE_GRIP_RADIUS_M: f64 = 0.3;
 /// Moving further than this from the grip point pulls the gripper off the valve.
 const VALVE_HOLD_RADIUS_M: f64 = 0.6;
@@ -68,6 +68,8 @@ pub struct VehicleSim {
     perch_offset_m: Vector3<f64>,
     /// UGV: the drive's output scale, 1 working, 0 dead (SIM_ENGINE_MUL on a failed drive).
     pub drive_scale: f64,
+    /// Copter: the valve (index) it grips, or last gripped.
+    pub last_valve: Option<usize>,
 }
 
 /// Snapshot of a body for telemetry (ENU; attitude of the FLU body).
@@ -92,7 +94,8 @@ pub enum PhysicsEvent {
     Gripped { vehicle: usize, target: GripTarget },
     Released { vehicle: usize, target: GripTarget },
     GripLost { vehicle: usize, target: GripTarget },
-    ValveTurned { vehicle: usize, angle_deg: f64 },
+    /// `valve` is the index in the scenario's `valves`.
+    ValveTurned { vehicle: usize, valve: usize, angle_deg: f64 },
 }
 
 #[derive(Debug, Clone)]
@@ -102,7 +105,8 @@ pub struct World {
     /// collision is what they avoid.
     bodies: std::sync::Arc<world::World>,
     pub vehicles: Vec<VehicleSim>,
-    pub valve: ValveState,
+    /// One per scenario valve, in the scenario's order.
+    pub valves: Vec<ValveState>,
     pub now_us: u64,
     /// Crashes so far.
     pub collisions: u32,
@@ -138,11 +142,13 @@ impl World {
                     carried_by: None,
                     perch_offset_m: Vector3::zeros(),
                     drive_scale: 1.0,
+                    last_valve: None,
                 }
             })
             .collect();
         let bodies = std::sync::Arc::new(world::World::new(&scenario));
-        World { scenario, bodies, vehicles, valve: ValveState::default(), now_us: 0, collisions: 0, options, events: VecDeque::new() }
+        let valves = vec![ValveState::default(); scenario.valves.len()];
+        World { scenario, bodies, vehicles, valves, now_us: 0, collisions: 0, options, events: VecDeque::new() }
     }
 
     pub fn set_demand(&mut self, vehicle: usize, demand: Demand) {
@@ -243,7 +249,7 @@ impl World {
                             let (up, cp) = (position(&self.vehicles[u].body), position(&self.vehicles[i].body));
                             self.vehicles[i].perch_offset_m = Vector3::new(cp.x - up.x, cp.y - up.y, 0.0);
                         }
-                        GripTarget::Valve => self.vehicles[i].energy += m.grip_cost,
+                        GripTarget::Valve(_) => self.vehicles[i].energy += m.grip_cost,
                     }
                     self.events.push_back(PhysicsEvent::Gripped { vehicle: i, target });
                 }
@@ -259,22 +265,29 @@ impl World {
                     }
                     self.events.push_back(PhysicsEvent::Released { vehicle: i, target });
                 }
-                Gripper::Holding(GripTarget::Valve) => {
+                Gripper::Holding(GripTarget::Valve(k)) => {
                     let p = body_centre(&self.vehicles[i]);
-                    if (p - self.scenario.valve.grip_point).norm() > VALVE_HOLD_RADIUS_M {
+                    let held = self.scenario.valves.get(k).is_some_and(|v| (p - v.grip_point).norm() <= VALVE_HOLD_RADIUS_M);
+                    if !held {
                         self.vehicles[i].gripper = Gripper::Open;
-                        self.valve.turn = None;
-                        self.events.push_back(PhysicsEvent::GripLost { vehicle: i, target: GripTarget::Valve });
+                        // Its turn stops where it is (another gripper's turn goes on).
+                        if let Some(valve) = self.valves.get_mut(k)
+                            && valve.turn.is_some_and(|t| t.by_vehicle == i)
+                        {
+                            valve.turn = None;
+                        }
+                        self.events.push_back(PhysicsEvent::GripLost { vehicle: i, target: GripTarget::Valve(k) });
                     }
                 }
                 _ => {}
             }
         }
-        if let Some(turn) = self.valve.advance(now) {
+        for k in 0..self.valves.len() {
+            let Some(turn) = self.valves[k].advance(now) else { continue };
             if let Some(v) = self.vehicles.get_mut(turn.by_vehicle) {
                 v.energy += v.spec.manipulation.turn_cost;
             }
-            self.events.push_back(PhysicsEvent::ValveTurned { vehicle: turn.by_vehicle, angle_deg: turn.to_deg });
+            self.events.push_back(PhysicsEvent::ValveTurned { vehicle: turn.by_vehicle, valve: k, angle_deg: turn.to_deg });
         }
     }
 
@@ -341,9 +354,9 @@ impl World {
     }
 
     /// DO_GRIPPER grab: perch on the deck the UAV rests on, or grip the valve
-    /// from its grip point. Idempotent when already holding.
+    /// whose grip point it hovers at (the nearest, if several are in reach).
+    /// Idempotent when already holding.
     pub fn grab(&mut self, i: usize) -> Result<GripTarget, CouplingError> {
-        let grip_point = self.scenario.valve.grip_point;
         let now = self.now_us;
         let v = self.vehicles.get(i).ok_or(CouplingError::NoGripper)?;
         let Body::Copter(c) = &v.body else { return Err(CouplingError::NoGripper) };
@@ -359,11 +372,36 @@ impl World {
         let m = v.spec.manipulation;
         let (target, duration_s) = match v.on_deck {
             Some(d) if c.in_contact => (GripTarget::Ugv(d.ugv), m.perch_duration_s),
-            _ if !c.in_contact && (body_centre(v) - grip_point).norm() <= VALVE_GRIP_RADIUS_M => (GripTarget::Valve, m.grip_duration_s),
+            _ if !c.in_contact => match self.valve_in_reach(body_centre(v)) {
+                Some(k) => (GripTarget::Valve(k), m.grip_duration_s),
+                None => return Err(CouplingError::NothingToGrip(VALVE_GRIP_RADIUS_M)),
+            },
             _ => return Err(CouplingError::NothingToGrip(VALVE_GRIP_RADIUS_M)),
         };
         self.vehicles[i].gripper = Gripper::Closing { target, done_us: now + secs_to_us(duration_s) };
+        if let GripTarget::Valve(k) = target {
+            self.vehicles[i].last_valve = Some(k);
+        }
         Ok(target)
+    }
+
+    /// The valve whose grip point is nearest `centre` and within [`VALVE_GRIP_RADIUS_M`].
+    pub fn valve_in_reach(&self, centre: Vector3<f64>) -> Option<usize> {
+        self.scenario
+            .valves
+            .iter()
+            .enumerate()
+            .map(|(k, v)| (k, (centre - v.grip_point).norm()))
+            .filter(|&(_, d)| d <= VALVE_GRIP_RADIUS_M)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(k, _)| k)
+    }
+
+    /// The valve a copter reports (`valve_deg`): the one it grips or last
+    /// gripped, else the scenario's first.
+    pub fn valve_of(&self, i: usize) -> Option<(usize, &ValveState)> {
+        let k = self.vehicles.get(i).and_then(|v| v.last_valve).unwrap_or(0);
+        self.valves.get(k).map(|v| (k, v))
     }
 
     /// DO_GRIPPER release: let go of the UGV (only with its wheels on the
@@ -389,27 +427,26 @@ impl World {
                 }
                 v.spec.manipulation.release_duration_s
             }
-            GripTarget::Valve => 0.0,
+            GripTarget::Valve(_) => 0.0,
         };
         self.vehicles[i].gripper = Gripper::Opening { target, done_us: now + secs_to_us(duration_s) };
         Ok(Some(target))
     }
 
     /// MAV_CMD_USER_1: turn the gripped valve by `deg` over `duration_s`
-    /// (0 = the scenario's turn_duration).
-    pub fn turn_valve(&mut self, i: usize, deg: f64, duration_s: f64) -> Result<(), CouplingError> {
+    /// (0 = the scenario's turn_duration). Returns the valve's index.
+    pub fn turn_valve(&mut self, i: usize, deg: f64, duration_s: f64) -> Result<usize, CouplingError> {
         let v = self.vehicles.get(i).ok_or(CouplingError::NoGripper)?;
-        if v.gripper != Gripper::Holding(GripTarget::Valve) {
-            return Err(CouplingError::ValveNotGripped);
-        }
-        if self.valve.turn.is_some() {
+        let Gripper::Holding(GripTarget::Valve(k)) = v.gripper else { return Err(CouplingError::ValveNotGripped) };
+        let duration_s = if duration_s > 0.0 && duration_s.is_finite() { duration_s } else { v.spec.manipulation.turn_duration_s };
+        let (now, end_us) = (self.now_us, self.now_us + secs_to_us(duration_s));
+        let valve = self.valves.get_mut(k).ok_or(CouplingError::ValveNotGripped)?;
+        if valve.turn.is_some() {
             return Err(CouplingError::ValveTurning);
         }
-        let duration_s = if duration_s > 0.0 && duration_s.is_finite() { duration_s } else { v.spec.manipulation.turn_duration_s };
-        let from = self.valve.angle_deg;
-        self.valve.turn =
-            Some(Turn { by_vehicle: i, from_deg: from, to_deg: from + deg, start_us: self.now_us, end_us: self.now_us + secs_to_us(duration_s) });
-        Ok(())
+        let from = valve.angle_deg;
+        valve.turn = Some(Turn { by_vehicle: i, from_deg: from, to_deg: from + deg, start_us: now, end_us });
+        Ok(k)
     }
 
     pub fn kinematics(&self, i: usize) -> Kinematics {
@@ -469,4 +506,40 @@ fn position(body: &Body) -> Vector3<f64> {
 
 pub fn secs_to_us(s: f64) -> u64 {
     (s.max(0.0) * 1e6).round() as u64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fleet_world() -> World {
+        let s = Scenario::parse(world::scenario::FLEET_YARD_TOML, "fleet_yard.toml").unwrap();
+        World::new(s, PhysicsOptions::default())
+    }
+
+    #[test]
+    fn every_valve_has_its_state_and_the_nearest_in_reach_is_gripped() {
+        let w = fleet_world();
+        assert_eq!(w.valves.len(), 3);
+        assert!(w.valves.iter().all(|v| *v == ValveState::default()));
+        for (k, v) in w.scenario.valves.iter().enumerate() {
+            assert_eq!(w.valve_in_reach(v.grip_point), Some(k), "{}", v.name);
+            assert_eq!(w.valve_in_reach(v.grip_point + Vector3::new(0.0, 0.0, 0.25)), Some(k));
+            assert_eq!(w.valve_in_reach(v.grip_point + Vector3::new(0.0, 0.0, 0.5)), None);
+        }
+        // Before any grip a copter reports the first valve.
+        assert_eq!(w.valve_of(0).map(|(k, _)| k), Some(0));
+    }
+
+    #[test]
+    fn a_turn_needs_the_valve_gripped_and_turns_only_that_valve() {
+        let mut w = fleet_world();
+        assert_eq!(w.turn_valve(0, 90.0, 1.0), Err(CouplingError::ValveNotGripped));
+        w.vehicles[0].gripper = Gripper::Holding(GripTarget::Valve(2));
+        w.vehicles[0].last_valve = Some(2);
+        assert_eq!(w.turn_valve(0, 90.0, 1.0), Ok(2));
+        assert_eq!(w.turn_valve(0, 90.0, 1.0), Err(CouplingError::ValveTurning));
+        assert!(w.valves[2].turn.is_some() && w.valves[0].turn.is_none());
+        assert_eq!(w.valve_of(0).map(|(k, _)| k), Some(2));
+    }
 }

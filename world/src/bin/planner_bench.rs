@@ -128,11 +128,11 @@ fn cases(scenario: &Scenario, world: &World) -> Result<Vec<Case>> {
     let ugv = scenario.first_of_kind(VehicleKind::Ugv).context("no UGV")?;
     let lifted = Vector3::new(uav.start.x, uav.start.y, 1.0);
     let mut out = vec![
-        Case { name: "UGV start -> ugv_goal", kind: RobotKind::Ugv, from: ugv.start, to: scenario.valve.ugv_goal, clearance_m: 0.0, ompl: Some(("ugv", 0.0)) },
-        Case { name: "UAV start@1m -> grip_point", kind: RobotKind::Uav, from: lifted, to: scenario.valve.grip_point, clearance_m: 0.0, ompl: Some(("uav", 0.0)) },
-        Case { name: "UAV +0.5 m -> grip_point", kind: RobotKind::Uav, from: lifted, to: scenario.valve.grip_point, clearance_m: 0.5, ompl: Some(("uav", 0.5)) },
+        Case { name: "UGV start -> ugv_goal", kind: RobotKind::Ugv, from: ugv.start, to: scenario.valve().ugv_goal, clearance_m: 0.0, ompl: Some(("ugv", 0.0)) },
+        Case { name: "UAV start@1m -> grip_point", kind: RobotKind::Uav, from: lifted, to: scenario.valve().grip_point, clearance_m: 0.0, ompl: Some(("uav", 0.0)) },
+        Case { name: "UAV +0.5 m -> grip_point", kind: RobotKind::Uav, from: lifted, to: scenario.valve().grip_point, clearance_m: 0.5, ompl: Some(("uav", 0.5)) },
     ];
-    if let Some(b) = first_obstacle_on_line(world, RobotKind::Ugv, ugv.start, scenario.valve.ugv_goal, LIFT_STANDOFF_M)? {
+    if let Some(b) = first_obstacle_on_line(world, RobotKind::Ugv, ugv.start, scenario.valve().ugv_goal, LIFT_STANDOFF_M)? {
         let from = world::lift::carry_point_over(world, b.front_point)?;
         let to = world::lift::carry_point_over(world, b.far_point)?;
         out.push(Case { name: "carry UGV across the first obstacle", kind: RobotKind::UavCarryingUgv, from, to, clearance_m: 0.0, ompl: None });

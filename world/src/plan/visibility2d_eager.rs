@@ -249,7 +249,7 @@ mod tests {
         let robot = w.robot(RobotKind::Ugv).unwrap();
         let (lo, hi) = robot.reach();
         let start = robot.canonical(s.first_of_kind(VehicleKind::Ugv).unwrap().start);
-        let p = Problem { start, goal: robot.canonical(s.valve.ugv_goal), lo, hi };
+        let p = Problem { start, goal: robot.canonical(s.valve().ugv_goal), lo, hi };
         super::super::disc_problem(w, robot, &p, 0.0)
     }
 

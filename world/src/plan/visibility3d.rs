@@ -354,7 +354,7 @@ mod tests {
         let yard = crate::generate::random_yard(2, 600);
         let world = World::new(&yard);
         let uav = yard.vehicles.iter().find(|v| v.kind == crate::scenario::VehicleKind::Multicopter).unwrap();
-        let (from, to) = (Vector3::new(uav.start.x, uav.start.y, 1.0), yard.valve.grip_point);
+        let (from, to) = (Vector3::new(uav.start.x, uav.start.y, 1.0), yard.valve().grip_point);
         let options = PlanOptions { budget: Duration::from_secs(30), ..PlanOptions::default() };
         let p = plan_path(&world, RobotKind::Uav, from, to, &options).unwrap();
         assert!(world.path_valid(world.robot(RobotKind::Uav).unwrap(), &p.waypoints, 0.0));

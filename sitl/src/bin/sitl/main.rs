@@ -72,13 +72,14 @@ Mission extensions (on top of ArduPilot):
     Descend until its wheels touch (the UAV then counts as landed); DO_GRIPPER param2=0
     releases it (only with the UGV on the ground, else FAILED + STATUSTEXT).
   * Valve: DO_GRIPPER param2=1 while hovering with the body's centre (the reported position
-    plus the vehicle's radius up) within 0.3 m of valve.grip_point grips the valve (after
-    grip_duration). MAV_CMD_USER_1 (31010) turns it: param1 = degrees (positive =
+    plus the vehicle's radius up) within 0.3 m of a valve's grip_point grips that valve (the
+    nearest; after grip_duration). MAV_CMD_USER_1 (31010) turns it: param1 = degrees (positive =
     left), param2 = duration s (0 = the scenario's turn_duration); ACCEPTED when started,
-    FAILED + STATUSTEXT if not gripped. STATUSTEXT \"Valve turned to N deg\" when done.
+    FAILED + STATUSTEXT if not gripped. STATUSTEXT \"Valve turned to N deg\" when done (with
+    \" (NAME)\" after it when the scenario has several valves).
   * Telemetry: NAMED_VALUE_FLOAT \"energy\" (scenario units drawn so far) at 2 Hz from every
-    vehicle; from the UAV also \"valve_deg\" (2 Hz and on change) and \"grip\" (0 open, 1
-    moving, 2 holding the UGV, 3 holding the valve). BATTERY_STATUS.energy_consumed =
+    vehicle; from the UAV also \"valve_deg\" (2 Hz and on change; the valve it grips or last
+    gripped, else the first) and \"grip\" (0 open, 1 moving, 2 holding the UGV, 3 holding a valve). BATTERY_STATUS.energy_consumed =
     round(energy) hJ (times SIM_BATT_DRAIN while set: see Battery).
   * Positions are the point a vehicle stands on (0 m up on the ground, as ArduPilot reports).
   * Crash: touching an obstacle (a sphere of the vehicle's radius around the body's centre,
@@ -122,7 +123,8 @@ required), gps, link (DURATION required). Each start and end is logged and in th
 On SIGINT/SIGTERM (or after --duration) it exits cleanly and, with --summary FILE, writes
 {\"sim_time_s\", \"vehicles\": {name: {\"energy\", \"distance_m\", \"crashed\", \"position\", \"speed_m_s\",
  \"in_contact\"}},
- \"collisions\", \"valve_deg\", \"valve_turned\", \"faults\": [{\"kind\", \"vehicle\", \"start_s\",
+ \"collisions\", \"valve_deg\", \"valve_turned\" (the first valve), \"valves\": [{\"name\", \"angle_deg\",
+ \"turned\", \"turned_by\"}] (every valve), \"faults\": [{\"kind\", \"vehicle\", \"start_s\",
  \"end_s\" (null while it lasts), \"value\"}]}.
 
 Examples:

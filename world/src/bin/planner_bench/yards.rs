@@ -291,11 +291,11 @@ pub(crate) fn run(args: &Args) -> Result<()> {
             let pr = match robot.as_str() {
                 "uav" => {
                     let uav = scenario.first_of_kind(VehicleKind::Multicopter).context("no multicopter")?;
-                    Problem { kind: RobotKind::Uav, from: Vector3::new(uav.start.x, uav.start.y, 1.0), to: scenario.valve.grip_point, radius: uav.radius, clearance_m: args.clearance_m }
+                    Problem { kind: RobotKind::Uav, from: Vector3::new(uav.start.x, uav.start.y, 1.0), to: scenario.valve().grip_point, radius: uav.radius, clearance_m: args.clearance_m }
                 }
                 "ugv" => {
                     let ugv = scenario.first_of_kind(VehicleKind::Ugv).context("no UGV")?;
-                    Problem { kind: RobotKind::Ugv, from: ugv.start, to: scenario.valve.ugv_goal, radius: ugv.radius, clearance_m: args.clearance_m }
+                    Problem { kind: RobotKind::Ugv, from: ugv.start, to: scenario.valve().ugv_goal, radius: ugv.radius, clearance_m: args.clearance_m }
                 }
                 other => bail!("--robots {other}: expected uav or ugv"),
             };
