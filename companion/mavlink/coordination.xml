@@ -27,7 +27,7 @@ sender retransmits until acknowledged, a bounded number of times. Messages are a
 
 Agent messages: each agent message (one envelope of the GPGP agent: its own sequence
 number agent_seq and one message) is one COORD_* message. Those that carry lists
-(COORD_TASK_VIEW, COORD_NONLOCAL_REQUEST, COORD_AWARD, COORD_SCHEDULE) and any message whose
+(COORD_TASK_VIEW, COORD_NONLOCAL_REQUEST, COORD_AWARD, COORD_SCHEDULE, COORD_REPLAN) and any message whose
 text does not fit its field (COORD_AGENT_JSON) carry the message as a UTF-8 JSON document
 split into numbered chunks; chunks of one transfer share the transfer id and are
 reassembled by the receiver in any order.
@@ -321,7 +321,7 @@ holds above it instead).
       <field type="uint8_t" name="flags" enum="COORD_VEHICLE_STATE_FLAGS" display="bitmask">Validity of the fields and the vehicle's condition.</field>
     </message>
     <message id="61216" name="COORD_REPLAN">
-      <description>One chunk of a replanning notice: the sender entered a new replanning epoch (a fault mid-mission); which methods can no longer be done, and why. Every agent replans on what is left of the tree.</description>
+      <description>One chunk of a replanning notice: the sender entered a new replanning epoch (a fault mid-mission); which methods can no longer be done, which agents the sender counts as lost and what they had finished, and why. Every agent replans on what is left of the tree, without the lost agents. The document is the JSON of the agent message Replan, with the fields epoch, excluded (method labels), reason, lost (agent names) and finished (label, agent and time_s of each method the lost agents finished); lost and finished may be absent, meaning none.</description>
       <field type="uint8_t" name="target_system">Destination system id.</field>
       <field type="uint8_t" name="target_component">Destination component id.</field>
       <field type="uint32_t" name="epoch">Sender's link epoch.</field>

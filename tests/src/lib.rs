@@ -43,6 +43,8 @@ pub fn assert_same_schedule(report: &serde_json::Value, planned: &serde_json::Va
 }
 
 pub mod coordination;
+/// Coordination among many agents: fleet trees, a lossy UDP mesh, MAVProxy routers.
+pub mod fleet;
 pub mod companion_support;
 
 /// Running the SITL binary and its Python clients.

@@ -352,7 +352,7 @@ pub fn stamp(message: &mut MavMessage, target_system: u8, target_component: u8, 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use taems::gpgp::ScheduleEntry;
+    use taems::gpgp::{Finished, ScheduleEntry};
 
     /// Sends `envelope` through encode, reversed chunk order, reassembly and decode.
     fn round_trip(envelope: &Envelope) -> (usize, Envelope) {
@@ -392,7 +392,14 @@ mod tests {
                     .collect(),
             },
             Message::Progress { label: "perch".into(), finished: true, time_s: 18.0 },
-            Message::Replan { epoch: 2, excluded: vec!["ride_ugv_drive_to_location".into()], reason: "ugv: the drive failed".into() },
+            Message::Replan { epoch: 2, excluded: vec!["ride_ugv_drive_to_location".into()], reason: "ugv: the drive failed".into(), lost: vec![], finished: vec![] },
+            Message::Replan {
+                epoch: 3,
+                excluded: (1..=4).map(|k| format!("v{k}_lift_uav_carry_ugv")).collect(),
+                reason: "ugv2: peer `uav4` lost: it stopped acknowledging messages".into(),
+                lost: vec!["uav4".into(), "ugv3".into()],
+                finished: vec![Finished { label: "v3_lift_ugv_drive_to_obstacle".into(), agent: "ugv3".into(), time_s: 18.25 }],
+            },
             Message::Abort { reason: "peer ugv lost".into() },
             Message::Barrier { stage: Stage::Commit, round: 3, changed: true },
             Message::Ack { seq: 41 },
@@ -415,6 +422,14 @@ mod tests {
     fn lists_are_chunked() {
         let envelope = Envelope { seq: 1, message: every_message().swap_remove(8) };
         assert!(encode(&envelope, 0).unwrap().len() > 1);
+    }
+
+    #[test]
+    fn a_replan_without_lost_peers_reads_as_none_lost() {
+        // The JSON of a sender that predates the lost peers in COORD_REPLAN.
+        let doc = br#"{"Replan":{"epoch":1,"excluded":["a"],"reason":"why"}}"#;
+        let e = decode_document(DocumentKind::Replan, 7, doc).unwrap();
+        assert_eq!(e.message, Message::Replan { epoch: 1, excluded: vec!["a".into()], reason: "why".into(), lost: vec![], finished: vec![] });
     }
 
     #[test]

@@ -146,8 +146,9 @@ pub enum Message {
         /// Whether the sender's offers changed in this round.
         changed: bool,
     },
-    /// The sender entered replanning epoch `epoch`; these labels are excluded; why.
-    /// Stage messages that follow it from the same sender belong to that epoch.
+    /// The sender entered replanning epoch `epoch`; these labels are excluded and these
+    /// peers are out of the team; why. Stage messages that follow it from the same sender
+    /// belong to that epoch.
     Replan {
         /// The new epoch (0 is the first plan).
         epoch: u32,
@@ -155,10 +156,29 @@ pub enum Message {
         excluded: Vec<String>,
         /// Why the sender replans.
         reason: String,
+        /// Every agent the sender counts as lost, sorted (absent in the JSON of senders
+        /// that predate it: none).
+        #[serde(default)]
+        lost: Vec<String>,
+        /// The methods the lost agents finished, as far as the sender heard, by label (a
+        /// survivor may have missed the last progress of a peer that died).
+        #[serde(default)]
+        finished: Vec<Finished>,
     },
     /// Acknowledges the sender's message `seq`.
     Ack {
         /// Acknowledged sequence number.
         seq: u32,
     },
+}
+
+/// A method a peer finished, as a [`Message::Replan`] passes it on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Finished {
+    /// Method label.
+    pub label: String,
+    /// Who finished it.
+    pub agent: String,
+    /// When, seconds.
+    pub time_s: f64,
 }

@@ -19,6 +19,17 @@ struct Link {
     early: BTreeMap<u32, Message>,
 }
 
+/// What an agent's reliability layer sent so far.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct TrafficStats {
+    /// Messages sent the first time (one per receiver; acknowledgements not counted).
+    pub messages: u64,
+    /// Messages sent again because no acknowledgement came in time.
+    pub retransmissions: u64,
+    /// Acknowledgements sent.
+    pub acks: u64,
+}
+
 /// The reliability layer of an agent.
 #[derive(Debug, Clone)]
 pub(crate) struct Transport {
@@ -26,6 +37,7 @@ pub(crate) struct Transport {
     out: VecDeque<Transmit>,
     retransmit_s: f64,
     max_sends: u32,
+    stats: TrafficStats,
 }
 
 impl Transport {
@@ -34,7 +46,7 @@ impl Transport {
             .iter()
             .map(|p| (p.clone(), Link { next_seq: 1, next_expected: 1, ..Link::default() }))
             .collect();
-        Self { links, out: VecDeque::new(), retransmit_s, max_sends: max_sends.max(1) }
+        Self { links, out: VecDeque::new(), retransmit_s, max_sends: max_sends.max(1), stats: TrafficStats::default() }
     }
 
     /// Queues `message` for `to`, retransmitted until acknowledged.
@@ -43,6 +55,7 @@ impl Transport {
         let seq = link.next_seq;
         link.next_seq += 1;
         link.unacked.insert(seq, Pending { message: message.clone(), due_s: now_s + self.retransmit_s, sent: 1 });
+        self.stats.messages += 1;
         self.out.push_back(Transmit { to: to.to_string(), envelope: Envelope { seq, message } });
     }
 
@@ -58,6 +71,7 @@ impl Transport {
             return Vec::new();
         }
         // Acknowledge every copy: an earlier acknowledgement may have been lost.
+        self.stats.acks += 1;
         self.out.push_back(Transmit { to: from.to_string(), envelope: Envelope { seq: 0, message: Message::Ack { seq } } });
         if seq < link.next_expected {
             return Vec::new();
@@ -85,6 +99,7 @@ impl Transport {
                 }
                 p.sent += 1;
                 p.due_s = now_s + self.retransmit_s;
+                self.stats.retransmissions += 1;
                 self.out.push_back(Transmit { to: peer.clone(), envelope: Envelope { seq: *seq, message: p.message.clone() } });
             }
         }
@@ -106,6 +121,11 @@ impl Transport {
     /// When retransmission is next due.
     pub(crate) fn poll_timeout(&self) -> Option<f64> {
         self.links.values().flat_map(|l| l.unacked.values().map(|p| p.due_s)).reduce(f64::min)
+    }
+
+    /// What was sent so far.
+    pub(crate) fn stats(&self) -> TrafficStats {
+        self.stats
     }
 
     pub(crate) fn poll_transmit(&mut self) -> Option<Transmit> {

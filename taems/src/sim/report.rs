@@ -2,6 +2,7 @@
 
 use super::bus::Bus;
 use crate::dtc::{self, Criteria, DtcError, Stats};
+use crate::gpgp::Agent;
 use crate::model::Tree;
 use crate::schedule::{Plan, ScheduleEntry};
 use serde::{Deserialize, Serialize};
@@ -49,8 +50,10 @@ impl Report {
         final_: BTreeMap<String, Vec<ScheduleEntry>>,
         alternative: Vec<(String, String)>,
     ) -> Report {
-        let referee = tree.agents.iter().min().cloned().unwrap_or_default();
-        let (quality, cost) = bus.agent(&referee).and_then(|a| a.outcome()).unwrap_or((0.0, 0.0));
+        // The referee's view of the outcome (after a peer is lost, the one that took over).
+        let agents: Vec<&Agent> = tree.agents.iter().filter_map(|a| bus.agent(a)).collect();
+        let referee = agents.iter().find(|a| a.referee() == a.name()).or(agents.first());
+        let (quality, cost) = referee.and_then(|a| a.outcome()).unwrap_or((0.0, 0.0));
         let duration = final_.values().flatten().map(|e| e.end_s).fold(0.0, f64::max);
         Report { initial, final_, alternative: alternative.into_iter().collect(), quality, cost, duration, alternatives: None }
     }

@@ -22,6 +22,8 @@ impl Agent {
             let epoch = self.epoch + 1;
             self.begin_epoch(now_s, epoch, reason);
         }
+        // With three agents or more a peer may have replanned before our goal came.
+        self.weigh_early_announcements(now_s);
     }
 
     pub(super) fn can_do(&self, m: NodeId) -> bool {

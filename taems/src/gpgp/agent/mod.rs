@@ -20,9 +20,18 @@
 //! 0, their hard relationships already met), started ones are started again if still
 //! wanted, and nothing new starts before the epoch began. Messages from a peer belong to
 //! the epoch it last announced; stage messages of another epoch are dropped. Concurrent
-//! replans converge on the union of the exclusions in one epoch. A lost peer is out of
-//! the team for the rest of the mission (its later messages are ignored); an agent left
-//! alone is its own referee and its barriers complete at once.
+//! replans converge on the union of the exclusions, of the lost peers and of what those
+//! finished, in one epoch. A lost peer is out of the team for the rest of the mission (its
+//! later messages are ignored); a `Replan` names the lost peers and the methods they
+//! finished, so with three agents or more the ones that did not see a peer go silent
+//! learn it too and stop waiting for it, and one that missed its last progress does not
+//! wait for a method already done. An agent left alone is its own referee and its
+//! barriers complete at once.
+//!
+//! Any number of agents: every stage message goes to the agents concerned (barriers, views,
+//! replans and progress to every peer; requests and replies to a method's owner; bids to
+//! the referee; commitments to the target method's owner), and every wait is over the
+//! peers still in the team.
 
 mod coordination;
 mod execution;
@@ -30,7 +39,7 @@ mod replan;
 
 use super::evaluator::Evaluator;
 use super::message::{Envelope, Message, Stage, Transmit};
-use super::transport::Transport;
+use super::transport::{TrafficStats, Transport};
 use crate::dtc::{Alternative, Criteria, Estimate, Stats};
 use crate::model::{AgentView, NodeId, Tree};
 use crate::schedule::{Plan, ScheduleEntry, Timed};
@@ -218,8 +227,8 @@ pub struct Agent {
     pub(super) excluded: BTreeSet<String>,
     /// Peers out of the team for the rest of the mission.
     pub(super) lost: BTreeSet<String>,
-    /// The last (epoch, exclusions) each peer announced.
-    pub(super) peer_epoch: BTreeMap<String, (u32, BTreeSet<String>)>,
+    /// The last announcement (epoch, exclusions, lost peers, what they finished) of each peer.
+    pub(super) peer_epoch: BTreeMap<String, replan::Announcement>,
     /// Who finished each finished method.
     pub(super) done_by: HashMap<NodeId, String>,
     /// A replan asked for before coordination started.
@@ -393,6 +402,11 @@ impl Agent {
         self.transport.idle()
     }
 
+    /// What this agent sent so far: messages, retransmissions, acknowledgements.
+    pub fn traffic(&self) -> TrafficStats {
+        self.transport.stats()
+    }
+
     /// Aborts the mission and tells every peer.
     pub fn abort(&mut self, now_s: f64, reason: &str) {
         if self.stage == Stage::Failed {
@@ -489,7 +503,10 @@ impl Agent {
                     self.barriers.entry((stage, round)).or_default().insert(from.to_string(), changed);
                 }
             }
-            Message::Replan { epoch, excluded, reason } => self.on_replan(now_s, from, epoch, &excluded, &reason),
+            Message::Replan { epoch, excluded, reason, lost, finished } => {
+                let announcement = replan::Announcement::new(epoch, &excluded, &lost, &finished, &reason);
+                self.on_replan(now_s, from, announcement);
+            }
             Message::Ack { .. } => {}
         }
     }
