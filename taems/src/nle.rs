@@ -65,7 +65,20 @@ fn outcome_probability(tree: &Tree, source: NodeId, from_outcome: Option<&str>) 
 
 /// Whether `node` is `target` or lies under it.
 fn is_under(tree: &Tree, node: NodeId, target: NodeId) -> bool {
-    let mut stack = vec![node];
+    // Up a chain of single parents without allocating (most nodes have one);
+    // the general walk only where a node is shared.
+    let mut n = node;
+    loop {
+        if n == target {
+            return true;
+        }
+        match tree.node(n).supertasks.as_slice() {
+            [] => return false,
+            [parent] => n = *parent,
+            _ => break,
+        }
+    }
+    let mut stack = vec![n];
     let mut seen = vec![false; tree.nodes.len()];
     while let Some(n) = stack.pop() {
         if n == target {
@@ -99,14 +112,18 @@ pub fn fire_probability(tree: &Tree, nle: &crate::model::Nle, source_achieves: f
 
 /// For every node, the node-to-node NLEs that target it or one of its ancestors.
 pub fn affecting(tree: &Tree) -> Vec<Vec<usize>> {
+    // Down from each target, so the cost is the targets' subtrees, not nodes × NLEs.
     let mut out = vec![Vec::new(); tree.nodes.len()];
-    for (n, list) in out.iter_mut().enumerate() {
-        for (k, e) in tree.nles.iter().enumerate() {
-            if let (Some(_), Some(to)) = (e.from_node(), e.to_node()) {
-                if is_under(tree, NodeId(n), to) {
-                    list.push(k);
-                }
+    let mut mark = vec![usize::MAX; tree.nodes.len()];
+    for (k, e) in tree.nles.iter().enumerate() {
+        let (Some(_), Some(to)) = (e.from_node(), e.to_node()) else { continue };
+        let mut stack = vec![to];
+        while let Some(n) = stack.pop() {
+            if std::mem::replace(&mut mark[n.0], k) == k {
+                continue;
             }
+            out[n.0].push(k);
+            stack.extend(tree.children(n).iter().copied());
         }
     }
     out
