@@ -8,6 +8,7 @@
 //!   framing, transports, routing, tlogs).
 pub mod cli;
 pub mod coordination;
+pub mod fleet;
 pub mod link;
 pub mod mission;
 pub mod primitives;

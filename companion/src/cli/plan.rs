@@ -1,5 +1,6 @@
 //! `companion plan`: every vehicle's agent coordinates the valve mission in this
-//! process, over an in-memory bus; no vehicle is needed.
+//! process, over an in-memory bus; no vehicle is needed. A scenario with more
+//! vehicles or valves than the paper's is planned as a fleet (`crate::fleet`).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -8,6 +9,7 @@ use clap::{Args, ValueEnum};
 use world::scenario::Override;
 use world::Scenario;
 
+use crate::fleet;
 use crate::mission::{self, geometry, plan};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -34,6 +36,14 @@ pub struct PlanArgs {
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     pub format: Format,
+    /// Write the fleet mission generated from the scenario (native TÆMS) to FILE and
+    /// plan with it; works for the paper's scenario too.
+    #[arg(long, value_name = "FILE")]
+    pub emit_mission: Option<PathBuf>,
+    /// Longest time the fleet search may take, in seconds; then it answers with its
+    /// best plan so far and says it is not proven.
+    #[arg(long, value_name = "SECONDS", default_value_t = fleet::plan::DEFAULT_SEARCH_TIME.as_secs_f64())]
+    pub search_s: f64,
 }
 
 /// Entry point of `companion plan`: exit 0 with the plan, 2 on bad input (an
@@ -53,6 +63,9 @@ pub fn main(args: PlanArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    if args.emit_mission.is_some() || (args.mission.is_none() && fleet::is_fleet(&scenario)) {
+        return plan_fleet(&args, &scenario, &criteria);
+    }
     match plan::plan(&scenario, &tree, &criteria, &geometry::default_plan_options()) {
         Ok(p) => {
             match args.format {
@@ -76,6 +89,43 @@ pub fn main(args: PlanArgs) -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// Plans `scenario` as a fleet, writing the generated mission if asked.
+fn plan_fleet(args: &PlanArgs, scenario: &Scenario, criteria: &taems::dtc::Criteria) -> ExitCode {
+    if !(args.search_s.is_finite() && args.search_s > 0.0) {
+        eprintln!("error: --search-s must be a positive number of seconds, not {}", args.search_s);
+        return ExitCode::from(2);
+    }
+    let search_time = std::time::Duration::from_secs_f64(args.search_s.min(86_400.0));
+    let report = match fleet::plan::plan_fleet(scenario, criteria, &geometry::default_plan_options(), search_time) {
+        Ok(r) => r,
+        Err(e @ (fleet::plan::FleetPlanError::Fleet(_) | fleet::plan::FleetPlanError::Mission(_))) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    if let Some(path) = &args.emit_mission {
+        if let Err(e) = std::fs::write(path, &report.mission) {
+            eprintln!("error: cannot write {}: {e}", path.display());
+            return ExitCode::FAILURE;
+        }
+    }
+    match args.format {
+        Format::Text => write_stdout(&fleet::plan::to_text(&report)),
+        Format::Json => match serde_json::to_string_pretty(&report) {
+            Ok(j) => write_stdout(&format!("{j}\n")),
+            Err(e) => {
+                eprintln!("error: cannot write JSON: {e}");
+                return ExitCode::FAILURE;
+            }
+        },
+    }
+    ExitCode::SUCCESS
 }
 
 /// Writes to stdout; a reader that went away (`| head`) is not an error worth a panic.

@@ -29,6 +29,9 @@ pub enum DriveLeg {
     ToPickUp,
     /// From the set-down point beyond the obstacle to `ugv_goal`.
     FromSetDownToGoal,
+    /// Without its rider, from where it is to where the UAV lands on it (the
+    /// geometry's UGV start: a fleet's ride may meet elsewhere than where the UGV stood).
+    ToMeeting,
 }
 
 /// The behaviour primitive a method runs.
@@ -61,10 +64,12 @@ pub enum Behaviour {
 }
 
 impl Behaviour {
-    /// The behaviour of a method of `companion/missions/valve.toml`, by label.
+    /// The behaviour of a method of `companion/missions/valve.toml`, by label; a
+    /// fleet mission's labels (`VALVE/WAY/STEP`, see the fleet module) end with one.
     pub fn of_label(label: &str) -> Option<Behaviour> {
         use Behaviour::*;
-        Some(match label {
+        let step = label.rsplit('/').next().unwrap_or(label);
+        Some(match step {
             "uav_fly_to_valve" => FlyToValve,
             "ride_uav_position_above_ugv" | "lift_uav_position_above_ugv" => PositionAboveUgv(UgvAt::Start),
             "ride_uav_land_on_ugv" | "lift_uav_land_on_ugv" => LandOnUgv(UgvAt::Start),
@@ -80,6 +85,7 @@ impl Behaviour {
             "ride_ugv_drive_to_location" => Drive(DriveLeg::ToGoal),
             "lift_ugv_drive_to_position" => Drive(DriveLeg::ToPickUp),
             "lift_ugv_drive_to_location" => Drive(DriveLeg::FromSetDownToGoal),
+            "ride_ugv_drive_to_meeting" => Drive(DriveLeg::ToMeeting),
             _ => return None,
         })
     }
@@ -195,8 +201,10 @@ impl Coster<'_> {
                     DriveLeg::ToGoal => (from, g.ugv_goal),
                     DriveLeg::ToPickUp => (from, lift()?.pick_up),
                     DriveLeg::FromSetDownToGoal => (lift()?.set_down, g.ugv_goal),
+                    DriveLeg::ToMeeting => (from, g.ugv.start),
                 };
-                let path = self.plan(RobotKind::UgvWithRider, a, b)?;
+                let kind = if leg == DriveLeg::ToMeeting { RobotKind::Ugv } else { RobotKind::UgvWithRider };
+                let path = self.plan(kind, a, b)?;
                 self.motion(path.waypoints, MotionMode::Alone, &g.ugv)
             }
         }

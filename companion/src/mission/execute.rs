@@ -179,8 +179,10 @@ impl MethodRunner {
                 let to = match leg {
                     DriveLeg::ToGoal | DriveLeg::FromSetDownToGoal => g.ugv_goal,
                     DriveLeg::ToPickUp => g.lift.as_ref().ok_or(CostingError::NothingToLift)?.pick_up,
+                    DriveLeg::ToMeeting => g.ugv.start,
                 };
-                let path = plan_path(&self.world, RobotKind::UgvWithRider, Vector3::new(here.x, here.y, 0.0), to, &self.options)?;
+                let kind = if leg == DriveLeg::ToMeeting { RobotKind::Ugv } else { RobotKind::UgvWithRider };
+                let path = plan_path(&self.world, kind, Vector3::new(here.x, here.y, 0.0), to, &self.options)?;
                 vec![Primitive::DrivePath { path: path.waypoints }]
             }
         })

@@ -126,6 +126,12 @@ fn fixed_cost(p: &Problem) -> f64 {
     manipulation_cost(p.uav, Manipulation::Perch).energy + manipulation_cost(p.uav, Manipulation::Release).energy
 }
 
+/// No transfer for `p` can cost less than this (straight lines through every
+/// candidate); none when there is nothing to lift the UGV over.
+pub fn least_possible_cost(p: &Problem) -> Result<Option<f64>, PlanError> {
+    Ok(candidates(p)?.iter().map(|t| lower_bound(p, t)).reduce(f64::min))
+}
+
 /// No plan of `t` can cost less than this (straight lines).
 fn lower_bound(p: &Problem, t: &Transfer) -> f64 {
     let flat = |a: Vector3<f64>, b: Vector3<f64>| ((a - b).xy()).norm();
@@ -153,19 +159,28 @@ pub fn rate(p: &Problem, t: &Transfer) -> Result<Rated, PlanError> {
 /// The cheapest feasible candidate, or `None` when none is (or the way is clear).
 pub fn choose(p: &Problem) -> Result<Option<Rated>, PlanError> {
     let all = candidates(p)?;
-    let mut best: Option<Rated> = None;
-    for t in &all {
-        let beaten = |best: &Option<Rated>| best.as_ref().is_some_and(|b| lower_bound(p, t) >= b.cost - 1e-9);
-        if beaten(&best) || !points_clear(p, t) || carry_point_over(p.world, t.pick_up).is_err() {
+    // Rated in the order of their straight-line bounds, so that the first good one
+    // stops the rest; ties of the real cost still go to the earlier candidate.
+    let mut order: Vec<(f64, usize)> = all.iter().enumerate().map(|(i, t)| (lower_bound(p, t), i)).collect();
+    order.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut best: Option<(Rated, usize)> = None;
+    for (bound, i) in order {
+        if best.as_ref().is_some_and(|(b, _)| bound > b.cost + 1e-9 * b.cost.abs().max(1.0)) {
+            break;
+        }
+        let t = &all[i];
+        if !points_clear(p, t) || carry_point_over(p.world, t.pick_up).is_err() {
             continue;
         }
         if let Ok(r) = rate(p, t) {
-            if best.as_ref().is_none_or(|b| r.cost < b.cost - 1e-9 * b.cost.abs().max(1.0)) {
-                best = Some(r);
+            let tol = |c: f64| 1e-9 * c.abs().max(1.0);
+            let wins = best.as_ref().is_none_or(|(b, j)| r.cost < b.cost - tol(b.cost) || (r.cost <= b.cost + tol(b.cost) && i < *j));
+            if wins {
+                best = Some((r, i));
             }
         }
     }
-    Ok(best)
+    Ok(best.map(|(r, _)| r))
 }
 
 /// As [`choose`], kept per world, vehicles, goal and options for the process
@@ -174,7 +189,7 @@ pub fn choose_cached(p: &Problem) -> Result<Option<Rated>, PlanError> {
     type Entry = (String, Option<Rated>);
     static CACHE: Mutex<Vec<Entry>> = Mutex::new(Vec::new());
     /// Choices kept before the cache starts afresh.
-    const MOST: usize = 64;
+    const MOST: usize = 1024;
     let key = format!("{:x} {:?} {:?} {:?} {} {} {:?}", p.world.fingerprint(), p.uav, p.ugv, p.goal, p.clearance_m, p.standoff_m, p.options);
     let lock = || CACHE.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
     if let Some((_, hit)) = lock().iter().find(|(k, _)| *k == key) {

@@ -336,6 +336,8 @@ impl Agent {
             self.transport.send(now_s, &p, goal.clone());
         }
         self.enter_init(now_s);
+        // An agent with no peer has every view it waits for: nothing else would move it on.
+        self.advance(now_s);
     }
 
     /// Takes a message from peer `from`.
