@@ -148,12 +148,20 @@ pub fn points_clear(p: &Problem, t: &Transfer) -> bool {
 
 /// The total cost of `t` with its hop, or why it cannot be done.
 pub fn rate(p: &Problem, t: &Transfer) -> Result<Rated, PlanError> {
+    with_hop(p, t, drives(p, t)?)
+}
+
+/// The drives' energy of `t` and the fixed costs: everything but the carried hop
+/// (the dearest part to plan).
+fn drives(p: &Problem, t: &Transfer) -> Result<f64, PlanError> {
     let drive = |a, b| plan_path(p.world, RobotKind::UgvWithRider, a, b, p.options).map(|path| path_length(&path.waypoints));
-    let to_pick_up = drive(p.ugv.start, t.pick_up)?;
+    Ok(motion_cost(p.ugv, drive(p.ugv.start, t.pick_up)? + drive(t.set_down, p.goal)?, MotionMode::Alone) + fixed_cost(p))
+}
+
+/// `t` rated, its hop planned, given the rest of its cost.
+fn with_hop(p: &Problem, t: &Transfer, driven: f64) -> Result<Rated, PlanError> {
     let hop = carry_hop(p.world, t.pick_up, t.set_down, p.options)?.waypoints;
-    let to_goal = drive(t.set_down, p.goal)?;
-    let cost = motion_cost(p.ugv, to_pick_up + to_goal, MotionMode::Alone) + motion_cost(p.uav, path_length(&hop), MotionMode::Carrying) + fixed_cost(p);
-    Ok(Rated { transfer: t.clone(), cost, hop })
+    Ok(Rated { transfer: t.clone(), cost: driven + motion_cost(p.uav, path_length(&hop), MotionMode::Carrying), hop })
 }
 
 /// The cheapest feasible candidate, or `None` when none is (or the way is clear).
@@ -172,7 +180,13 @@ pub fn choose(p: &Problem) -> Result<Option<Rated>, PlanError> {
         if !points_clear(p, t) || carry_point_over(p.world, t.pick_up).is_err() {
             continue;
         }
-        if let Ok(r) = rate(p, t) {
+        // The hop is planned only if the real drives and a straight hop can still win.
+        let limit = best.as_ref().map_or(f64::INFINITY, |(b, _)| b.cost + 1e-9 * b.cost.abs().max(1.0));
+        let Ok(driven) = drives(p, t) else { continue };
+        if driven + motion_cost(p.uav, (t.pick_up - t.set_down).xy().norm(), MotionMode::Carrying) > limit {
+            continue;
+        }
+        if let Ok(r) = with_hop(p, t, driven) {
             let tol = |c: f64| 1e-9 * c.abs().max(1.0);
             let wins = best.as_ref().is_none_or(|(b, j)| r.cost < b.cost - tol(b.cost) || (r.cost <= b.cost + tol(b.cost) && i < *j));
             if wins {
