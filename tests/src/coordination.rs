@@ -84,6 +84,24 @@ pub fn sample_envelopes(n: usize) -> Vec<Envelope> {
         .collect()
 }
 
+/// A seeded loss pattern for the relays: xorshift64, enough randomness to decide
+/// which datagrams to drop, the same on every run.
+pub struct LossDice(u64);
+
+impl LossDice {
+    pub fn new(seed: u64) -> Self {
+        LossDice(seed.max(1))
+    }
+
+    /// Whether to drop the next datagram, with probability `loss`.
+    pub fn drops(&mut self, loss: f64) -> bool {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 % 1_000_000) as f64 / 1_000_000.0 < loss
+    }
+}
+
 /// A UDP relay between one "A" peer and one "B" address that drops a fraction of the
 /// datagrams in each direction (seeded, so runs are repeatable). Stops when dropped.
 pub struct LossyRelay {
@@ -103,7 +121,7 @@ impl LossyRelay {
         let dropped = Arc::new(AtomicU64::new(0));
         let (fw, dr) = (forwarded.clone(), dropped.clone());
         let task = tokio::spawn(async move {
-            let mut rng = seed.max(1);
+            let mut dice = LossDice::new(seed);
             let mut a_peer: Option<SocketAddr> = None;
             let (mut buf_a, mut buf_b) = (vec![0u8; 65536], vec![0u8; 65536]);
             loop {
@@ -117,11 +135,7 @@ impl LossyRelay {
                         Err(_) => continue,
                     },
                 };
-                // xorshift64: enough randomness for a loss pattern.
-                rng ^= rng << 13;
-                rng ^= rng >> 7;
-                rng ^= rng << 17;
-                if (rng % 1_000_000) as f64 / 1_000_000.0 < loss {
+                if dice.drops(loss) {
                     dr.fetch_add(1, Ordering::Relaxed);
                     continue;
                 }

@@ -17,6 +17,7 @@ use taems::gpgp::{Event, ScheduleEntry, TrafficStats};
 use tokio::net::UdpSocket;
 use tokio::task::JoinHandle;
 
+use crate::coordination::LossDice;
 use crate::workspace_root;
 
 /// Eight agents (uav1..uav4, ugv1..ugv4), four valves: see the file.
@@ -53,7 +54,7 @@ impl LossyMesh {
                 let (sockets, members, fw, dr) = (sockets.clone(), members.clone(), forwarded.clone(), dropped.clone());
                 tokio::spawn(async move {
                     // xorshift64, one stream per member: enough randomness for a loss pattern.
-                    let mut rng = (seed ^ (0x9E37_79B9_7F4A_7C15u64.wrapping_mul(i as u64 + 1))) | 1;
+                    let mut dice = LossDice::new((seed ^ (0x9E37_79B9_7F4A_7C15u64.wrapping_mul(i as u64 + 1))) | 1);
                     let mut buf = vec![0u8; 65_536];
                     loop {
                         let Ok((len, from)) = sockets[i].recv_from(&mut buf).await else { continue };
@@ -63,10 +64,7 @@ impl LossyMesh {
                             sender.filter(|&j| j != i).and_then(|j| m[i].map(|to| (j, to)))
                         };
                         let Some((j, to)) = route else { continue };
-                        rng ^= rng << 13;
-                        rng ^= rng >> 7;
-                        rng ^= rng << 17;
-                        if (rng % 1_000_000) as f64 / 1_000_000.0 < loss {
+                        if dice.drops(loss) {
                             dr.fetch_add(1, Ordering::Relaxed);
                             continue;
                         }
