@@ -136,6 +136,18 @@ impl Job {
     }
 }
 
+/// Which of a way's transfer candidates to cost.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pick {
+    /// The cheapest (rated in the order of their bounds, the rest pruned).
+    Cheapest,
+    /// The first that can be done: a real cost, not the least (for alternatives
+    /// that a proven plan already beats).
+    AnyFeasible,
+    /// Every one.
+    Every,
+}
+
 /// Why a fleet cannot be planned.
 #[derive(Debug, thiserror::Error)]
 pub enum FleetError {
@@ -157,6 +169,8 @@ pub struct Fleet {
     pub ugvs: Vec<usize>,
     /// The cheapest job for each valve, way and starting places (none: it cannot be done).
     cheapest: Mutex<HashMap<JobKey, Option<Arc<Job>>>>,
+    /// A job that can be done, for the keys where the cheapest was not needed.
+    feasible: Mutex<HashMap<JobKey, Option<Arc<Job>>>>,
     /// The least a transfer could cost, per UGV, its place and valve (infinite: no lift).
     least_transfer: Mutex<HashMap<(usize, Place, usize), f64>>,
 }
@@ -178,7 +192,8 @@ impl Fleet {
         }
         let world = World::new(&scenario);
         let (cheapest, least_transfer) = (Mutex::new(HashMap::new()), Mutex::new(HashMap::new()));
-        Ok(Fleet { scenario, world, options: options.clone(), uavs, ugvs, cheapest, least_transfer })
+        let feasible = Mutex::new(HashMap::new());
+        Ok(Fleet { scenario, world, options: options.clone(), uavs, ugvs, cheapest, feasible, least_transfer })
     }
 
     pub fn valves(&self) -> &[Valve] {
@@ -216,7 +231,7 @@ impl Fleet {
         if let Some(hit) = self.cheapest.lock().ok().and_then(|c| c.get(&key).cloned()) {
             return hit;
         }
-        let best = self.candidates(valve, way, uav_at, ugv_at, true).into_iter().next().map(Arc::new);
+        let best = self.candidates(valve, way, uav_at, ugv_at, Pick::Cheapest).into_iter().next().map(Arc::new);
         if let Ok(mut c) = self.cheapest.lock() {
             c.insert(key, best.clone());
         }
@@ -276,26 +291,51 @@ impl Fleet {
         TransferFor { fleet: self, uav: anonymous(uav, Vector3::zeros()), ugv: anonymous(ugv, ugv.start), goal: valve.ugv_goal }
     }
 
-    /// Costs the cheapest job of every key, on as many threads as the machine has
-    /// cores (each job plans its own paths; the caches are shared).
-    pub fn cost_all(&self, keys: &[JobKey]) {
+    /// A job of `way` at `valve` from the given places that can be done: the
+    /// cheapest if it is known or cheap to find (rides, flights), else a lift over
+    /// the first feasible transfer; none if the way cannot be done.
+    pub fn feasible(&self, valve: usize, way: Way, uav_at: Place, ugv_at: Option<Place>) -> Option<Arc<Job>> {
+        let key = (valve, way, uav_at, ugv_at);
+        if way.kind != WayKind::Lift {
+            return self.cheapest(valve, way, uav_at, ugv_at);
+        }
+        for cache in [&self.cheapest, &self.feasible] {
+            if let Some(hit) = cache.lock().ok().and_then(|c| c.get(&key).cloned()) {
+                return hit;
+            }
+        }
+        let job = self.candidates(valve, way, uav_at, ugv_at, Pick::AnyFeasible).into_iter().next().map(Arc::new);
+        if let Ok(mut c) = self.feasible.lock() {
+            c.insert(key, job.clone());
+        }
+        job
+    }
+
+    /// Costs a job of every key (the cheapest, or with `Pick::AnyFeasible` one that
+    /// can be done), on as many threads as the machine has cores (each job plans its
+    /// own paths; the caches are shared).
+    pub fn cost_all(&self, keys: &[JobKey], pick: Pick) {
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(keys.len()).max(1);
         let next = std::sync::atomic::AtomicUsize::new(0);
         std::thread::scope(|scope| {
             for _ in 0..threads {
                 scope.spawn(|| {
                     while let Some(&(valve, way, uav_at, ugv_at)) = keys.get(next.fetch_add(1, std::sync::atomic::Ordering::Relaxed)) {
-                        self.cheapest(valve, way, uav_at, ugv_at);
+                        if pick == Pick::AnyFeasible {
+                            self.feasible(valve, way, uav_at, ugv_at);
+                        } else {
+                            self.cheapest(valve, way, uav_at, ugv_at);
+                        }
                     }
                 });
             }
         });
     }
 
-    /// Every feasible job of `way` at `valve` from the given places, one per
-    /// transfer candidate, cheapest first (ties: the paper's point first); with
-    /// `only_best`, just the cheapest.
-    pub fn candidates(&self, valve: usize, way: Way, uav_at: Place, ugv_at: Option<Place>, only_best: bool) -> Vec<Job> {
+    /// Feasible jobs of `way` at `valve` from the given places, one per transfer
+    /// candidate `pick` asks for, cheapest first (ties: the paper's point first).
+    pub fn candidates(&self, valve: usize, way: Way, uav_at: Place, ugv_at: Option<Place>, pick: Pick) -> Vec<Job> {
+        let only_best = pick != Pick::Every;
         let valve_ref = &self.valves()[valve];
         let mut uav = self.vehicle(way.uav).clone();
         uav.start = self.point(way.uav, uav_at);
@@ -308,7 +348,7 @@ impl Fleet {
         let mut jobs: Vec<Job> = match (way.kind, ugv) {
             (WayKind::Alone, _) => self.alone(valve, way, from, uav, valve_ref).into_iter().collect(),
             (WayKind::Ride, Some(ugv)) => self.rides(valve, way, from, uav, ugv, valve_ref, only_best),
-            (WayKind::Lift, Some(ugv)) => self.lifts(valve, way, from, uav, ugv, valve_ref, only_best),
+            (WayKind::Lift, Some(ugv)) => self.lifts(valve, way, from, uav, ugv, valve_ref, pick),
             _ => Vec::new(),
         };
         // Stable: equal energies keep the order found, the paper's point first.
@@ -387,14 +427,14 @@ impl Fleet {
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn lifts(&self, valve: usize, way: Way, from: (Place, Option<Place>), uav: Vehicle, ugv: Vehicle, v: &Valve, only_best: bool) -> Vec<Job> {
+    fn lifts(&self, valve: usize, way: Way, from: (Place, Option<Place>), uav: Vehicle, ugv: Vehicle, v: &Valve, pick: Pick) -> Vec<Job> {
         let Some(g_index) = way.ugv else { return Vec::new() };
         let owned = self.transfer_problem(&uav, &ugv, v);
         let problem = owned.problem();
-        let rated: Vec<transfer::Rated> = if only_best {
-            transfer::choose_cached(&problem).ok().flatten().into_iter().collect()
-        } else {
-            transfer::candidates(&problem).unwrap_or_default().iter().filter_map(|t| transfer::rate(&problem, t).ok()).collect()
+        let rated: Vec<transfer::Rated> = match pick {
+            Pick::Cheapest => transfer::choose_cached(&problem).ok().flatten().into_iter().collect(),
+            Pick::AnyFeasible => transfer::first_feasible(&problem).ok().flatten().into_iter().collect(),
+            Pick::Every => transfer::candidates(&problem).unwrap_or_default().iter().filter_map(|t| transfer::rate(&problem, t).ok()).collect(),
         };
         let (a, b) = (uav.start, ugv.start);
         let mut out = Vec::new();

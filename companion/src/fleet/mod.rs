@@ -14,7 +14,7 @@ pub mod plan;
 pub mod search;
 pub mod tree;
 
-pub use jobs::{Fleet, FleetError, Job, Place, Way, WayKind};
+pub use jobs::{Fleet, FleetError, Job, Pick, Place, Way, WayKind};
 pub use search::{FleetPlan, exhaustive, greedy, solve};
 
 /// Whether `scenario` needs a fleet mission: anything but the paper's one UAV,

@@ -18,7 +18,7 @@ use std::collections::{BinaryHeap, HashMap};
 use std::sync::Arc;
 use std::time::Instant;
 
-use super::jobs::{Fleet, FleetError, Job, Place, Way, WayKind};
+use super::jobs::{Fleet, FleetError, Job, Pick, Place, Way, WayKind};
 
 /// Energies this close are equal (then the makespan decides).
 const SAME_ENERGY: f64 = 1e-6;
@@ -269,7 +269,7 @@ pub fn exhaustive(fleet: &Fleet) -> Option<FleetPlan> {
                 let key = (v, way, state.places[way.uav], way.ugv.map(|g| state.places[g]));
                 let jobs = known
                     .entry(key)
-                    .or_insert_with(|| fleet.candidates(v, way, key.2, key.3, false).into_iter().map(Arc::new).collect())
+                    .or_insert_with(|| fleet.candidates(v, way, key.2, key.3, Pick::Every).into_iter().map(Arc::new).collect())
                     .clone();
                 for job in jobs {
                     go(fleet, ways, state.then(job), all, best, explored, known);

@@ -19,11 +19,13 @@
 //! every way leaving from it consumes, and which limits those ways to no quality
 //! when overdrawn: a vehicle cannot leave one place twice. So every alternative
 //! of the tree is a plan whose costs are what its vehicles would really spend,
-//! and the plan's own alternative is among them.
+//! and the plan's own alternative is among them. When the plan is proven least,
+//! the other lifts are costed over the first transfer that can be done, not the
+//! cheapest: they cannot beat the plan either way.
 
 use std::fmt::Write;
 
-use super::jobs::{Fleet, Job, Place, Way, WayKind};
+use super::jobs::{Fleet, Job, Pick, Place, Way, WayKind};
 use super::search::FleetPlan;
 
 /// The root's label.
@@ -82,7 +84,10 @@ pub fn mission_toml(fleet: &Fleet, plan: &FleetPlan) -> String {
         .zip(&contexts)
         .flat_map(|(planned, (places, _))| all_ways.iter().map(move |&w| (planned.valve, w, places[w.uav], w.ugv.map(|g| places[g]))))
         .collect();
-    fleet.cost_all(&keys);
+    // A proven plan beats every other alternative whatever they cost, so those are
+    // costed with a transfer that can be done, not searched for the cheapest one.
+    let pick = if plan.proven { Pick::AnyFeasible } else { Pick::Cheapest };
+    fleet.cost_all(&keys, pick);
     let mut ways_of: Vec<(usize, Vec<(Job, Vec<(usize, usize)>)>)> = Vec::new();
     for (planned, (places, left_by)) in plan.jobs.iter().zip(&contexts) {
         let mut alternatives = Vec::new();
@@ -93,7 +98,9 @@ pub fn mission_toml(fleet: &Fleet, plan: &FleetPlan) -> String {
             let job = if way == planned.way {
                 Some((**planned).clone())
             } else {
-                fleet.cheapest(planned.valve, way, places[way.uav], way.ugv.map(|g| places[g])).map(|j| (*j).clone())
+                let (uav_at, ugv_at) = (places[way.uav], way.ugv.map(|g| places[g]));
+                let job = if pick == Pick::AnyFeasible { fleet.feasible(planned.valve, way, uav_at, ugv_at) } else { fleet.cheapest(planned.valve, way, uav_at, ugv_at) };
+                job.map(|j| (*j).clone())
             };
             let Some(job) = job else { continue };
             // (vehicle, plan job that left it where this way starts it)

@@ -197,6 +197,16 @@ pub fn choose(p: &Problem) -> Result<Option<Rated>, PlanError> {
     Ok(best.map(|(r, _)| r))
 }
 
+/// A feasible candidate, not searched for the cheapest: the first, in the order of
+/// the straight-line bounds, whose points are clear and whose drives and hop can be
+/// planned (for alternatives that are known not to be chosen, yet must be costed).
+pub fn first_feasible(p: &Problem) -> Result<Option<Rated>, PlanError> {
+    let all = candidates(p)?;
+    let mut order: Vec<(f64, usize)> = all.iter().enumerate().map(|(i, t)| (lower_bound(p, t), i)).collect();
+    order.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(order.into_iter().map(|(_, i)| &all[i]).filter(|t| points_clear(p, t) && carry_point_over(p.world, t.pick_up).is_ok()).find_map(|t| rate(p, t).ok()))
+}
+
 /// As [`choose`], kept per world, vehicles, goal and options for the process
 /// (each agent's evaluator, the runner and the reports make the geometry again).
 pub fn choose_cached(p: &Problem) -> Result<Option<Rated>, PlanError> {
