@@ -67,19 +67,7 @@ pub fn main(args: PlanArgs) -> ExitCode {
         return plan_fleet(&args, &scenario, &criteria);
     }
     match plan::plan(&scenario, &tree, &criteria, &geometry::default_plan_options()) {
-        Ok(p) => {
-            match args.format {
-                Format::Text => write_stdout(&plan::to_text(&p)),
-                Format::Json => match serde_json::to_string_pretty(&p) {
-                    Ok(j) => write_stdout(&format!("{j}\n")),
-                    Err(e) => {
-                        eprintln!("error: cannot write JSON: {e}");
-                        return ExitCode::FAILURE;
-                    }
-                },
-            }
-            ExitCode::SUCCESS
-        }
+        Ok(p) => print(args.format, &p, plan::to_text),
         Err(e @ (mission::MissionError::Geometry(_) | mission::MissionError::NoVehicle { .. } | mission::MissionError::Unreachable(_))) => {
             eprintln!("error: {e}");
             ExitCode::from(2)
@@ -115,9 +103,14 @@ fn plan_fleet(args: &PlanArgs, scenario: &Scenario, criteria: &taems::dtc::Crite
             return ExitCode::FAILURE;
         }
     }
-    match args.format {
-        Format::Text => write_stdout(&fleet::plan::to_text(&report)),
-        Format::Json => match serde_json::to_string_pretty(&report) {
+    print(args.format, &report, fleet::plan::to_text)
+}
+
+/// Prints a result as text or JSON: exit 0, or 1 if it cannot be written as JSON.
+fn print<T: serde::Serialize>(format: Format, value: &T, text: fn(&T) -> String) -> ExitCode {
+    match format {
+        Format::Text => write_stdout(&text(value)),
+        Format::Json => match serde_json::to_string_pretty(value) {
             Ok(j) => write_stdout(&format!("{j}\n")),
             Err(e) => {
                 eprintln!("error: cannot write JSON: {e}");

@@ -54,6 +54,13 @@ pub struct Way {
     pub ugv: Option<usize>,
 }
 
+impl Way {
+    /// Its vehicles: the UAV, then the UGV if it has one.
+    pub fn vehicles(self) -> impl Iterator<Item = usize> {
+        std::iter::once(self.uav).chain(self.ugv)
+    }
+}
+
 /// Where a vehicle is between jobs: where it started, or at a valve its last job
 /// reached (a UAV at the grip point, a UGV at the valve's `ugv_goal`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]

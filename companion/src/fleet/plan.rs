@@ -110,27 +110,21 @@ pub fn plan_fleet(scenario: &Scenario, criteria: &Criteria, options: &PlanOption
 fn results(fleet: &Fleet, plan: &FleetPlan) -> (Vec<ValveResult>, BTreeMap<String, VehicleResult>) {
     let mut vehicles: BTreeMap<String, VehicleResult> =
         fleet.scenario.vehicles.iter().map(|v| (v.name.clone(), VehicleResult::default())).collect();
-    let mut free = vec![0.0; fleet.scenario.vehicles.len()];
     let mut valves = Vec::new();
-    for job in &plan.jobs {
-        let done = job.done(free[job.way.uav], job.way.ugv.map(|g| free[g]));
-        free[job.way.uav] = done.uav_s;
-        if let (Some(g), Some(t)) = (job.way.ugv, done.ugv_s) {
-            free[g] = t;
-        }
+    for (job, at) in plan.jobs.iter().zip(plan.replay(fleet)) {
         let name = fleet.valves()[job.valve].name.clone();
         for st in &job.steps {
             if let Some(r) = vehicles.get_mut(&fleet.vehicle(st.vehicle).name) {
                 r.energy += st.energy;
             }
         }
-        let involved: Vec<String> = std::iter::once(job.way.uav).chain(job.way.ugv).map(|x| fleet.vehicle(x).name.clone()).collect();
+        let involved: Vec<String> = job.way.vehicles().map(|x| fleet.vehicle(x).name.clone()).collect();
         for v in &involved {
             if let Some(r) = vehicles.get_mut(v) {
                 r.jobs.push(name.clone());
             }
         }
-        valves.push(ValveResult { valve: name, way: job.way.kind.name().into(), vehicles: involved, energy: job.energy, transfer: transfer(job), turned_s: done.uav_s });
+        valves.push(ValveResult { valve: name, way: job.way.kind.name().into(), vehicles: involved, energy: job.energy, transfer: transfer(job), turned_s: at.done.uav_s });
     }
     (valves, vehicles)
 }

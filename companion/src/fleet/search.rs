@@ -18,7 +18,7 @@ use std::collections::{BinaryHeap, HashMap};
 use std::sync::Arc;
 use std::time::Instant;
 
-use super::jobs::{Fleet, FleetError, Job, Pick, Place, Way, WayKind};
+use super::jobs::{Done, Fleet, FleetError, Job, Pick, Place, Way, WayKind};
 
 /// Energies this close are equal (then the makespan decides).
 const SAME_ENERGY: f64 = 1e-6;
@@ -34,6 +34,32 @@ pub struct FleetPlan {
     pub proven: bool,
     /// Partial plans the search looked at.
     pub explored: usize,
+}
+
+/// A plan's job as it comes: where every vehicle is before it, which of the plan's
+/// jobs left each there (none: its start), and when the job is done.
+#[derive(Debug, Clone)]
+pub struct JobInPlan {
+    pub places: Vec<Place>,
+    pub left_by: Vec<Option<usize>>,
+    pub done: Done,
+}
+
+impl FleetPlan {
+    /// The plan's jobs in order, each with the state it starts from.
+    pub fn replay(&self, fleet: &Fleet) -> Vec<JobInPlan> {
+        let mut state = State::new(fleet);
+        let mut left_by = vec![None; state.places.len()];
+        let mut out = Vec::with_capacity(self.jobs.len());
+        for (k, job) in self.jobs.iter().enumerate() {
+            out.push(JobInPlan { places: state.places.clone(), left_by: left_by.clone(), done: state.done_of(job) });
+            for x in job.way.vehicles() {
+                left_by[x] = Some(k);
+            }
+            state = state.then(job.clone());
+        }
+        out
+    }
 }
 
 /// Where every vehicle is and when it is free, after some jobs.
@@ -61,9 +87,14 @@ impl State {
         fleet.cheapest(valve, way, self.places[way.uav], way.ugv.map(|g| self.places[g]))
     }
 
+    /// When `job` would be done, started from here.
+    fn done_of(&self, job: &Job) -> Done {
+        job.done(self.free_s[job.way.uav], job.way.ugv.map(|g| self.free_s[g]))
+    }
+
     fn then(&self, job: Arc<Job>) -> State {
         let mut next = self.clone();
-        let done = job.done(self.free_s[job.way.uav], job.way.ugv.map(|g| self.free_s[g]));
+        let done = self.done_of(&job);
         next.places[job.way.uav] = Place::Valve(job.valve);
         next.free_s[job.way.uav] = done.uav_s;
         if let (Some(g), Some(t)) = (job.way.ugv, done.ugv_s) {
@@ -219,34 +250,18 @@ impl Ord for Child {
     }
 }
 
-/// A lower bound of any job at `valve`, from anywhere: its cheapest grip and turn,
-/// plus the least of (a UAV flying straight to the grip point from its start or
-/// another valve) and (a UAV taking off straight from a deck at the valve's
-/// `ugv_goal`, plus a UGV covering the straight line there from its start or
-/// another valve at the lesser of its energy and the UAV's carrying energy).
+/// A lower bound of any job at `valve`, from anywhere: the least of every way's
+/// straight-line bound ([`Fleet::lower_bound`]) over every place its vehicles could
+/// start from (their start, or another valve).
 fn least_job_energy(fleet: &Fleet, valve: usize) -> f64 {
-    let v = &fleet.valves()[valve];
-    let others = |vehicle: usize| {
-        let mut at = vec![fleet.point(vehicle, Place::Start)];
-        at.extend((0..fleet.valves().len()).filter(|&k| k != valve).map(|k| fleet.point(vehicle, Place::Valve(k))));
-        at
-    };
-    let manipulation = |u: usize| {
-        let m = &fleet.vehicle(u).manipulation;
-        m.grip_cost + m.turn_cost
-    };
+    let places: Vec<Place> = std::iter::once(Place::Start).chain((0..fleet.valves().len()).filter(|&k| k != valve).map(Place::Valve)).collect();
     let mut least = f64::INFINITY;
-    for &u in &fleet.uavs {
-        let uav = fleet.vehicle(u);
-        let fly = others(u).iter().map(|p| (p - v.grip_point).norm()).fold(f64::INFINITY, f64::min) * uav.energy_per_m;
-        least = least.min(manipulation(u) + fly);
-        for &g in &fleet.ugvs {
-            let ugv = fleet.vehicle(g);
-            let deck = v.ugv_goal + nalgebra::Vector3::new(0.0, 0.0, ugv.deck_height_m + uav.radius);
-            let take_off = (deck - v.grip_point).norm() * uav.energy_per_m;
-            let per_m = ugv.energy_per_m.min(uav.energy_per_m_carrying);
-            let ground = others(g).iter().map(|p| (p - v.ugv_goal).norm()).fold(f64::INFINITY, f64::min) * per_m;
-            least = least.min(manipulation(u) + take_off + ground);
+    for way in fleet.ways() {
+        for &uav_at in &places {
+            let ugv_places: Vec<Option<Place>> = if way.ugv.is_some() { places.iter().copied().map(Some).collect() } else { vec![None] };
+            for ugv_at in ugv_places {
+                least = least.min(fleet.lower_bound(valve, way, uav_at, ugv_at));
+            }
         }
     }
     if least.is_finite() { least } else { 0.0 }

@@ -65,31 +65,21 @@ fn list(items: &[String]) -> String {
 
 /// The mission in the native TÆMS format (parse it with `taems::format::parse_toml`).
 pub fn mission_toml(fleet: &Fleet, plan: &FleetPlan) -> String {
-    // Per vehicle: where it is before each job of the plan, and which plan job left it there.
-    let n = fleet.scenario.vehicles.len();
-    let mut places = vec![Place::Start; n];
-    let mut left_by: Vec<Option<usize>> = vec![None; n];
     let all_ways = fleet.ways();
-    let mut contexts = Vec::new();
-    for (k, planned) in plan.jobs.iter().enumerate() {
-        contexts.push((places.clone(), left_by.clone()));
-        for x in std::iter::once(planned.way.uav).chain(planned.way.ugv) {
-            places[x] = Place::Valve(planned.valve);
-            left_by[x] = Some(k);
-        }
-    }
+    let contexts = plan.replay(fleet);
     let keys: Vec<_> = plan
         .jobs
         .iter()
         .zip(&contexts)
-        .flat_map(|(planned, (places, _))| all_ways.iter().map(move |&w| (planned.valve, w, places[w.uav], w.ugv.map(|g| places[g]))))
+        .flat_map(|(planned, c)| all_ways.iter().map(move |&w| (planned.valve, w, c.places[w.uav], w.ugv.map(|g| c.places[g]))))
         .collect();
     // A proven plan beats every other alternative whatever they cost, so those are
     // costed with a transfer that can be done, not searched for the cheapest one.
     let pick = if plan.proven { Pick::AnyFeasible } else { Pick::Cheapest };
     fleet.cost_all(&keys, pick);
     let mut ways_of: Vec<(usize, Vec<(Job, Vec<(usize, usize)>)>)> = Vec::new();
-    for (planned, (places, left_by)) in plan.jobs.iter().zip(&contexts) {
+    for (planned, c) in plan.jobs.iter().zip(&contexts) {
+        let (places, left_by) = (&c.places, &c.left_by);
         let mut alternatives = Vec::new();
         // The plan's own way first: ties go to it.
         let mut ways = vec![planned.way];
@@ -104,7 +94,7 @@ pub fn mission_toml(fleet: &Fleet, plan: &FleetPlan) -> String {
             };
             let Some(job) = job else { continue };
             // (vehicle, plan job that left it where this way starts it)
-            let after: Vec<(usize, usize)> = std::iter::once(way.uav).chain(way.ugv).filter_map(|x| left_by[x].map(|j| (x, j))).collect();
+            let after: Vec<(usize, usize)> = way.vehicles().filter_map(|x| left_by[x].map(|j| (x, j))).collect();
             alternatives.push((job, after));
         }
         ways_of.push((planned.valve, alternatives));
@@ -145,7 +135,7 @@ pub fn mission_toml(fleet: &Fleet, plan: &FleetPlan) -> String {
             for &(a, b) in &job.enables {
                 let _ = writeln!(nles, "[[nle]]\nlabel = {}\nkind = \"enables\"\nfrom = {}\nto = {}\n", quoted(&format!("{}>{}", methods[a], job.steps[b].step)), quoted(&methods[a]), quoted(&methods[b]));
             }
-            for x in std::iter::once(job.way.uav).chain(job.way.ugv) {
+            for x in job.way.vehicles() {
                 let Some(first) = job.steps.iter().position(|st| st.vehicle == x) else { continue };
                 let at = if x == job.way.uav { job.from.0 } else { job.from.1.unwrap_or(Place::Start) };
                 let place = place_label(fleet, x, at);
