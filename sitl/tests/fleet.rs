@@ -6,19 +6,15 @@ mod harness;
 use mavlink::dialects::ardupilotmega::*;
 use nalgebra::Vector3;
 use sitl::SimOptions;
-use world::scenario::{Override, FLEET_YARD_TOML};
+use world::scenario::FLEET_YARD_TOML;
 use world::Scenario;
 
 use harness::Harness;
 
-/// fleet_yard (uav1, ugv1, uav2, ugv2; valves east, field, near), with the
-/// `field` valve moved next to uav2's start so that both UAVs have a short way.
+/// fleet_yard (uav1, ugv1, uav2, ugv2; valves east, field, near): uav1 starts near
+/// `near`, uav2 near `field`.
 fn fleet() -> Scenario {
-    let o: Vec<Override> = ["valve.field.handle=[8.0, 25.0, 1.5]", "valve.field.grip_point=[7.0, 25.0, 1.5]", "valve.field.ugv_goal=[6.5, 25.0, 0.0]"]
-        .iter()
-        .map(|s| s.parse().unwrap())
-        .collect();
-    Scenario::parse_with(FLEET_YARD_TOML, "fleet_yard.toml", &o).unwrap()
+    Scenario::parse(FLEET_YARD_TOML, "fleet_yard.toml").unwrap()
 }
 
 fn take_off(h: &mut Harness, uav: usize, alt: f32) {

@@ -9,6 +9,7 @@ use clap::Args;
 use world::scenario::Override;
 use world::Scenario;
 
+use crate::fleet;
 use crate::mission::{self, demo, geometry, plan};
 
 /// `companion demo` arguments.
@@ -66,18 +67,31 @@ fn parse_kill(s: &str) -> Result<(String, f64), String> {
     Ok((name.to_string(), t))
 }
 
+/// A fleet's plan (printed as `companion plan` prints it), as the demo's plan for the
+/// pictures, and its generated mission.
+fn plan_fleet(scenario: &Scenario, criteria: &taems::dtc::Criteria) -> anyhow::Result<(plan::MissionPlan, String)> {
+    let r = fleet::plan::plan_fleet(scenario, criteria, &geometry::default_plan_options(), fleet::plan::DEFAULT_SEARCH_TIME)?;
+    print!("{}", fleet::plan::to_text(&r));
+    let p = plan::MissionPlan { report: r.agreed, paths: r.paths, impossible: Vec::new() };
+    Ok((p, r.mission))
+}
+
 /// Entry point of `companion demo`: 0 when the valve was turned without a
 /// collision, 2 on bad input (nothing is written then), 1 otherwise.
 pub fn main(args: DemoArgs) -> ExitCode {
     super::init_tracing_or("error");
-    let prepared = (|| -> Result<_, mission::MissionError> {
+    let prepared = (|| -> anyhow::Result<_> {
         let scenario = Scenario::load_or_builtin(args.scenario.as_deref(), &args.overrides)?;
-        let tree = mission::load_mission(None)?;
         let criteria = mission::load_criteria(None)?;
+        if fleet::is_fleet(&scenario) {
+            let (p, mission) = plan_fleet(&scenario, &criteria)?;
+            return Ok((scenario, p, Some((mission, super::run::FLEET_GOAL.to_string()))));
+        }
+        let tree = mission::load_mission(None)?;
         let p = plan::plan(&scenario, &tree, &criteria, &geometry::default_plan_options())?;
-        Ok((scenario, p))
+        Ok((scenario, p, None))
     })();
-    let (scenario, p) = match prepared {
+    let (scenario, p, fleet_mission) = match prepared {
         Ok(x) => x,
         Err(e) => {
             eprintln!("error: {e}");
@@ -88,7 +102,9 @@ pub fn main(args: DemoArgs) -> ExitCode {
         eprintln!("error: --speedup must be a positive number");
         return ExitCode::from(2);
     }
-    println!("plan: {} (planned cost {:.1}, {:.1} s)", plan::describe_alternative(&p.report.alternative), p.report.cost, p.report.duration);
+    if fleet_mission.is_none() {
+        println!("plan: {} (planned cost {:.1}, {:.1} s)", plan::describe_alternative(&p.report.alternative), p.report.cost, p.report.duration);
+    }
     let cfg = demo::DemoConfig {
         scenario: args.scenario.clone(),
         overrides: args.overrides.clone(),
@@ -101,6 +117,7 @@ pub fn main(args: DemoArgs) -> ExitCode {
         faults: args.faults.clone(),
         params: args.params.clone(),
         kills: args.kills.clone(),
+        mission: fleet_mission,
     };
     if let Some((name, _)) = args.kills.iter().find(|(n, _)| scenario.vehicle(n).is_none()) {
         eprintln!("error: --kill-companion {name}: no vehicle of that name in the scenario");
@@ -116,7 +133,15 @@ pub fn main(args: DemoArgs) -> ExitCode {
             let measured: f64 = s.measured_energy.values().sum();
             println!("planned vs measured energy: {:.1} vs {:.1} ({:+.1}%)", s.planned_cost, measured, 100.0 * (measured - s.planned_cost) / s.planned_cost.max(1e-9));
             println!("mission time {:.1} s (planned {:.1} s), wall {:.1} s", s.mission_time_s, s.planned_duration_s, s.wall_time_s);
-            println!("valve turned: {} ({:.0} deg); collisions: {}", if s.valve_turned { "yes" } else { "NO" }, s.valve_deg, s.collisions);
+            if s.valves.len() > 1 {
+                for v in &s.valves {
+                    let by = v.turned_by.as_ref().map(|b| format!(" by {b}")).unwrap_or_default();
+                    println!("valve {}: {}{by} ({:.0} deg)", v.name, if v.turned { "turned" } else { "NOT turned" }, v.angle_deg);
+                }
+                println!("every valve turned: {}; collisions: {}", if s.valve_turned { "yes" } else { "NO" }, s.collisions);
+            } else {
+                println!("valve turned: {} ({:.0} deg); collisions: {}", if s.valve_turned { "yes" } else { "NO" }, s.valve_deg, s.collisions);
+            }
             if !s.faults.injected.is_empty() || !s.replans.is_empty() {
                 println!("faults injected {}, detected {}, replans {}; outcome: {}", s.faults.injected.len(), s.faults.detected.len(), s.replans.len(), s.outcome);
             }

@@ -14,8 +14,11 @@ use world::Scenario;
 use world::scenario::Override;
 
 use crate::link::LinkAddress;
-use crate::mission;
+use crate::{fleet, mission};
 use crate::runtime::{Companion, CompanionConfig, RuntimeError, SITL_BASE_PORT, summary};
+
+/// The goal of a fleet's mission: every valve of the scenario turned.
+pub const FLEET_GOAL: &str = "valves";
 
 /// Options shared by every subcommand that talks to a vehicle.
 #[derive(Debug, Clone, Args)]
@@ -79,11 +82,14 @@ pub struct RunArgs {
 /// Taking part in a mission (on with `--peers` or `--goal`).
 #[derive(Debug, Clone, Args)]
 pub struct MissionArgs {
-    /// Start the mission with this goal (`valve`): this agent broadcasts it. Without it the
-    /// companion joins when a peer broadcasts the goal.
+    /// Start the mission with this goal: this agent broadcasts it. The paper's mission
+    /// (one UAV, one UGV, one valve) has the goal `valve`; a fleet's (any other scenario,
+    /// or a mission file from `companion plan --emit-mission`) has `valves`, every valve
+    /// turned. Without it the companion joins when a peer broadcasts the goal.
     #[arg(long, value_name = "GOAL")]
     pub goal: Option<String>,
-    /// TÆMS mission file (default: the built-in valve mission).
+    /// TÆMS mission file (default: the built-in valve mission, or for a fleet scenario the
+    /// mission `companion plan --emit-mission` would write; give every companion the same file).
     #[arg(long = "mission-file", value_name = "FILE")]
     pub mission_file: Option<PathBuf>,
     /// Design-to-Criteria criteria file (default: the cheapest plan).
@@ -172,14 +178,29 @@ async fn run_async(args: RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The mission this companion takes part in: the given file, a fleet's generated
+/// mission (a scenario with other than one UAV, one UGV and one valve), or the paper's.
+fn mission_tree(companion: &Companion, args: &RunArgs) -> anyhow::Result<taems::Tree> {
+    let bad = |e: &dyn std::fmt::Display| anyhow::Error::from(super::BadInput(e.to_string()));
+    if args.mission.mission_file.is_some() || !fleet::is_fleet(&companion.scenario) {
+        return mission::load_mission(args.mission.mission_file.as_deref()).map_err(|e| bad(&e));
+    }
+    let generated = fleet::plan::fleet_mission(&companion.scenario, &mission::geometry::default_plan_options(), fleet::plan::DEFAULT_SEARCH_TIME).map_err(|e| bad(&e))?;
+    if !generated.proven {
+        tracing::warn!("the fleet plan was not proven least within the search time, so another companion may generate another mission: give every companion the same --mission-file (companion plan --emit-mission FILE)");
+    }
+    tracing::info!(energy = generated.energy, "generated the fleet mission");
+    taems::format::parse_toml("the generated fleet mission", &generated.toml).map_err(|e| bad(&e))
+}
+
 /// The mission part of `companion run`: coordinate over the peer link, then fly.
 async fn run_mission(companion: &Companion, args: &RunArgs) -> anyhow::Result<()> {
-    if let Some(goal) = &args.mission.goal {
-        if goal != "valve" {
-            return Err(super::BadInput(format!("unknown goal {goal:?}: this companion knows the `valve` mission")).into());
-        }
+    let tree = mission_tree(companion, args)?;
+    let is_fleet = tree.label(tree.root) == fleet::tree::ROOT;
+    let known = if is_fleet { FLEET_GOAL } else { "valve" };
+    if let Some(goal) = args.mission.goal.as_deref().filter(|g| *g != known) {
+        return Err(super::BadInput(format!("unknown goal {goal:?}: this mission's goal is `{known}`")).into());
     }
-    let tree = mission::load_mission(args.mission.mission_file.as_deref()).map_err(|e| super::BadInput(e.to_string()))?;
     let criteria = mission::load_criteria(args.mission.criteria.as_deref()).map_err(|e| super::BadInput(e.to_string()))?;
     let link = crate::coordination::start_link(&args.coordination, &companion.vehicle_name, companion.sysid).await.context("starting the coordination link")?;
     // `--deck-from` is the last extra link (run_async appends it).
@@ -191,8 +212,18 @@ async fn run_mission(companion: &Companion, args: &RunArgs) -> anyhow::Result<()
         timeout_s: args.mission.mission_timeout,
     };
     let stop = super::interrupted();
+    let run = async {
+        if is_fleet {
+            if deck.is_some() {
+                tracing::warn!("--deck-from is for the paper's mission: a fleet's UAV follows each job's UGV by the state its companion publishes");
+            }
+            fleet::execute::run_fleet_mission(companion, link, tree, criteria, options).await
+        } else {
+            mission::run::run_mission(companion, link, tree, criteria, deck, options).await
+        }
+    };
     tokio::select! {
-        r = mission::run::run_mission(companion, link, tree, criteria, deck, options) => {
+        r = run => {
             let report = r?;
             tracing::info!(completed = report.completed, energy = ?report.measured_energy, "mission part done");
             Ok(())

@@ -366,7 +366,8 @@ impl Fleet {
         jobs
     }
 
-    fn geometry(&self, uav: Vehicle, ugv: Vehicle, valve: &Valve, lift: Option<Lift>) -> MissionGeometry {
+    /// The points of a job of `uav` (with `ugv`: the UAV itself when none takes part) at `valve`.
+    pub fn geometry(&self, uav: Vehicle, ugv: Vehicle, valve: &Valve, lift: Option<Lift>) -> MissionGeometry {
         let deck_offset = Vector3::new(0.0, 0.0, ugv.deck_height_m + uav.radius);
         MissionGeometry { uav, ugv, deck_offset, grip_point: valve.grip_point, ugv_goal: valve.ugv_goal, lift }
     }

@@ -6,9 +6,12 @@
 //!   bound), the exhaustive check and the greedy baseline.
 //! - [`tree`]: the plan's choices as a native TÆMS mission, for the agents to
 //!   coordinate on and for a user to read.
+//! - [`execute`]: a vehicle's part of a fleet mission in `companion run`: each
+//!   method run on its job's points.
 //! - [`plan`]: `companion plan` on a fleet: the search, the tree, and every agent
 //!   agreeing on it over an in-memory bus.
 
+pub mod execute;
 pub mod jobs;
 pub mod plan;
 pub mod search;

@@ -53,6 +53,9 @@ pub struct FleetReport {
     /// The generated mission (native TÆMS).
     #[serde(skip)]
     pub mission: String,
+    /// Each vehicle's planned motions, one leg per moving step, in the plan's order (local ENU).
+    #[serde(skip)]
+    pub paths: BTreeMap<String, Vec<Vec<[f64; 3]>>>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -80,6 +83,25 @@ pub struct Baseline {
     pub makespan_s: f64,
 }
 
+/// A fleet's generated mission and what the search knew of it.
+#[derive(Debug, Clone)]
+pub struct FleetMission {
+    /// The tree in the native TÆMS format.
+    pub toml: String,
+    pub energy: f64,
+    /// Whether the plan behind it is proven least (a search cut short by its time may
+    /// find another plan on another machine).
+    pub proven: bool,
+}
+
+/// The mission of the fleet of `scenario`: its least-energy plan's tree, without the
+/// in-process agreement (each companion's agent makes that with the others).
+pub fn fleet_mission(scenario: &Scenario, options: &PlanOptions, search_time: Duration) -> Result<FleetMission, FleetPlanError> {
+    let fleet = Fleet::new(scenario, options)?;
+    let plan = search::solve(&fleet, Instant::now() + search_time)?;
+    Ok(FleetMission { toml: tree::mission_toml(&fleet, &plan), energy: plan.energy, proven: plan.proven })
+}
+
 /// Plans the fleet of `scenario` and has its agents agree on the generated tree.
 pub fn plan_fleet(scenario: &Scenario, criteria: &Criteria, options: &PlanOptions, search_time: Duration) -> Result<FleetReport, FleetPlanError> {
     let started = Instant::now();
@@ -92,6 +114,10 @@ pub fn plan_fleet(scenario: &Scenario, criteria: &Criteria, options: &PlanOption
     let evaluators: BTreeMap<String, Box<dyn Evaluator>> = tree.agents.iter().map(|a| (a.clone(), Box::new(FileEvaluator) as Box<dyn Evaluator>)).collect();
     let agreed = taems::sim::coordinate(&tree, criteria, evaluators, BusConfig::default()).map_err(|e| FleetPlanError::Coordination(e.to_string()))?;
     let (valves, vehicles) = results(&fleet, &plan);
+    let mut paths: BTreeMap<String, Vec<Vec<[f64; 3]>>> = BTreeMap::new();
+    for st in plan.jobs.iter().flat_map(|j| j.steps.iter()).filter(|st| st.waypoints.len() >= 2) {
+        paths.entry(fleet.vehicle(st.vehicle).name.clone()).or_default().push(st.waypoints.iter().map(|p| [p.x, p.y, p.z]).collect());
+    }
     Ok(FleetReport {
         scenario: fleet.scenario.name.clone(),
         energy: plan.energy,
@@ -104,6 +130,7 @@ pub fn plan_fleet(scenario: &Scenario, criteria: &Criteria, options: &PlanOption
         greedy,
         agreed,
         mission,
+        paths,
     })
 }
 

@@ -38,6 +38,9 @@ pub struct DemoConfig {
     pub params: Vec<String>,
     /// Companions to kill (SIGKILL) at a simulated time: (vehicle, seconds since the SITL started).
     pub kills: Vec<(String, f64)>,
+    /// The mission every companion runs (native TÆMS, written as `mission.toml`) and its
+    /// goal; none: the paper's built-in mission, goal `valve`.
+    pub mission: Option<(String, String)>,
 }
 
 /// `summary.json`.
@@ -48,9 +51,14 @@ pub struct Summary {
     /// The plan carried out at the end (another one after a replan).
     pub final_alternative: BTreeMap<String, String>,
     pub planned_cost: f64,
+    /// Each vehicle's planned energy (its own methods in the plan agreed first).
+    pub planned_energy: BTreeMap<String, f64>,
     pub measured_energy: BTreeMap<String, f64>,
     pub mission_time_s: f64,
+    /// Every valve turned (the paper's one, or each of a fleet's).
     pub valve_turned: bool,
+    /// Each valve's angle, whether it was turned and by whom (the SITL's figures).
+    pub valves: Vec<ValveOutcome>,
     pub collisions: u64,
     pub planned_duration_s: f64,
     pub wall_time_s: f64,
@@ -63,6 +71,15 @@ pub struct Summary {
     pub replans: Vec<ReplanRecord>,
     /// How each companion process ended.
     pub companions: BTreeMap<String, String>,
+}
+
+/// One valve at the end of a run.
+#[derive(Debug, Clone, Default, Serialize, serde::Deserialize, PartialEq)]
+pub struct ValveOutcome {
+    pub name: String,
+    pub angle_deg: f64,
+    pub turned: bool,
+    pub turned_by: Option<String>,
 }
 
 /// The faults of a run.
@@ -157,6 +174,16 @@ pub fn run_demo(cfg: &DemoConfig, scenario: &Scenario, plan: &MissionPlan) -> an
     let mut sitl = Guard(Some(sitl_cmd.spawn().with_context(|| format!("starting {}", sitl_bin.display()))?));
     println!("sitl: {} vehicles, speed-up {}x, MAVLink on 127.0.0.1:{}+10*i (UDP and TCP)", scenario.vehicles.len(), cfg.speedup, cfg.base_port);
 
+    // Every companion runs the same mission file: each would otherwise generate its own.
+    let mission_file = match &cfg.mission {
+        Some((text, goal)) => {
+            let path = staging.join("mission.toml");
+            std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+            Some((goal.clone(), path))
+        }
+        None => None,
+    };
+    let goal = mission_file.as_ref().map_or("valve", |(g, _)| g.as_str());
     let (tx, rx) = mpsc::channel::<ProgressLine>();
     let mut companions = Vec::new();
     let n = scenario.vehicles.len();
@@ -181,8 +208,11 @@ pub fn run_demo(cfg: &DemoConfig, scenario: &Scenario, plan: &MissionPlan) -> an
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(std::fs::File::create(staging.join(format!("{}.log", v.name)))?);
+        if let Some((_, mission)) = &mission_file {
+            c.arg("--mission-file").arg(mission);
+        }
         if i == 0 {
-            c.args(["--goal", "valve"]);
+            c.args(["--goal", goal]);
         }
         let mut child = c.spawn().with_context(|| format!("starting the companion of {}", v.name))?;
         if let Some(out) = child.stdout.take() {
@@ -315,9 +345,21 @@ fn summarise(scenario: &Scenario, plan: &MissionPlan, reports: &BTreeMap<String,
     }
     let (t0, t1) = reports.values().flat_map(|r| r.phases.iter()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.start_s), b.max(p.end_s)));
     let valve_deg = sitl["valve_deg"].as_f64().or_else(|| reports.values().filter_map(|r| r.valve_deg).next()).unwrap_or(0.0);
-    let valve_turned = sitl["valve_turned"].as_bool().unwrap_or(valve_deg >= super::execute::TURN_DEGREES - 1.0);
+    let valves: Vec<ValveOutcome> = serde_json::from_value(sitl["valves"].clone()).unwrap_or_default();
+    let valve_turned = if valves.is_empty() {
+        sitl["valve_turned"].as_bool().unwrap_or(valve_deg >= super::execute::TURN_DEGREES - 1.0)
+    } else {
+        valves.iter().all(|v| v.turned)
+    };
     let errors: Vec<String> = reports.values().filter_map(|r| r.error.as_ref().map(|e| format!("{}: {e}", r.vehicle))).collect();
-    let outcome = if valve_turned { "valve turned".to_string() } else if errors.is_empty() { "valve not turned".to_string() } else { format!("valve not turned: {}", errors.join("; ")) };
+    let what = if valves.len() > 1 { format!("{} valves", valves.len()) } else { "valve".to_string() };
+    let outcome = if valve_turned {
+        format!("{what} turned")
+    } else {
+        let left: Vec<&str> = valves.iter().filter(|v| !v.turned).map(|v| v.name.as_str()).collect();
+        let which = if valves.len() > 1 { format!(" ({})", left.join(", ")) } else { String::new() };
+        if errors.is_empty() { format!("{what} not turned{which}") } else { format!("{what} not turned{which}: {}", errors.join("; ")) }
+    };
     let mut replans: Vec<ReplanRecord> = reports.values().flat_map(|r| r.replans.iter().cloned()).collect();
     replans.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
     let final_alternative = replans.iter().rev().find_map(|r| r.to.clone()).unwrap_or_else(|| plan.report.alternative.clone());
@@ -325,9 +367,11 @@ fn summarise(scenario: &Scenario, plan: &MissionPlan, reports: &BTreeMap<String,
         alternative: plan.report.alternative.clone(),
         final_alternative,
         planned_cost: reports.values().map(|r| r.planned_cost).sum::<f64>().max(0.0),
+        planned_energy: reports.iter().map(|(v, r)| (v.clone(), r.planned_cost)).collect(),
         measured_energy: measured,
         mission_time_s: if t1 > t0 { t1 - t0 } else { 0.0 },
         valve_turned,
+        valves,
         collisions: sitl["collisions"].as_u64().unwrap_or(0),
         planned_duration_s: plan.report.duration,
         wall_time_s: wall_s,
@@ -372,7 +416,7 @@ fn write_outputs(cfg: &DemoConfig, staging: &Path, scenario: &Scenario, plan: &M
     let title = format!("Final schedules: {}", describe_alternative(&plan.report.alternative));
     plots::schedule_svg(&staging.join("schedule.svg"), &title, &schedules)?;
     std::fs::write(staging.join("summary.json"), serde_json::to_string_pretty(summary)?)?;
-    let mut files = vec!["summary.json".to_string(), "trajectories.svg".into(), "map.svg".into(), "schedule.svg".into(), "replay.html".into()];
+    let mut files = vec!["summary.json".to_string(), "mission.toml".into(), "trajectories.svg".into(), "map.svg".into(), "schedule.svg".into(), "replay.html".into()];
     for v in &scenario.vehicles {
         files.push(format!("{}.tlog", v.name));
         files.push(format!("{}.json", v.name));

@@ -82,16 +82,16 @@ impl MethodRunner {
     }
 
     /// Where the UGV is, for a behaviour that involves it: from the deck source
-    /// when there is one, else where the plan says it stands.
+    /// when there is one and its deck covers where the plan has it, else where the
+    /// plan says it stands (a UGV elsewhere is still on its way to meet).
     fn ugv_floor(&self, at: UgvAt) -> Vector3<f64> {
-        if let Some(deck) = &self.deck {
-            if let Some(top) = *deck.borrow() {
-                return Vector3::new(top.x, top.y, 0.0);
-            }
-        }
-        match at {
+        let planned = match at {
             UgvAt::Start => self.geometry.ugv.start,
             UgvAt::Goal => self.geometry.ugv_goal,
+        };
+        match self.deck.as_ref().and_then(|d| *d.borrow()) {
+            Some(top) if (top.xy() - planned.xy()).norm() <= self.geometry.ugv.radius => Vector3::new(top.x, top.y, 0.0),
+            _ => planned,
         }
     }
 
@@ -173,7 +173,8 @@ impl MethodRunner {
                 vec![Primitive::TakeOffFromDeck { altitude_m: altitude }, Primitive::FlyPath { path }]
             }
             GripValve => vec![Primitive::GripValve { grip_point: g.grip_point - self.centre_offset(), settle_s: g.uav.manipulation.grip_duration_s + GRIP_MARGIN_S }],
-            TurnValve => vec![Primitive::TurnValve { degrees: TURN_DEGREES, duration_s: g.uav.manipulation.turn_duration_s }],
+            // Let go once it is turned: the UAV is free for what comes next.
+            TurnValve => vec![Primitive::TurnValve { degrees: TURN_DEGREES, duration_s: g.uav.manipulation.turn_duration_s }, Primitive::Release],
             Drive(leg) => {
                 let here = self.position()?;
                 let to = match leg {

@@ -6,6 +6,7 @@ pub mod demo;
 pub mod evaluate;
 pub mod execute;
 pub mod geometry;
+pub mod methods;
 pub mod monitor;
 pub mod plan;
 

@@ -160,7 +160,7 @@ pub fn trajectories_svg(path: &Path, tracks: &[Track], phases: &[Phase], marks: 
     })
 }
 
-/// Top view of the yard: obstacles, the valve, and each vehicle's planned and flown paths.
+/// Top view of the yard: obstacles, the valves, and each vehicle's planned and flown paths.
 pub fn map_svg(path: &Path, scenario: &Scenario, planned: &[(String, Vec<Vec<[f64; 3]>>)], flown: &[Track]) -> Result<(), PlotError> {
     let (min, max) = (scenario.bounds.min, scenario.bounds.max);
     let (w, h) = (max.x - min.x, max.y - min.y);
@@ -194,9 +194,18 @@ pub fn map_svg(path: &Path, scenario: &Scenario, planned: &[(String, Vec<Vec<[f6
             placed.push((label_x, label_y));
             chart.draw_series(std::iter::once(Text::new(o.name.clone(), (label_x, label_y), ("sans-serif", 11))))?;
         }
-        let v = scenario.valve().handle;
-        chart.draw_series(std::iter::once(Circle::new((v.x, v.y), 6, RED.filled())))?;
-        chart.draw_series(std::iter::once(Text::new("valve", (v.x - 3.0, v.y + 1.0), ("sans-serif", 13))))?;
+        // Every valve, named; a name that would land on another valve's steps up.
+        let mut valve_labels: Vec<(f64, f64)> = Vec::new();
+        for valve in &scenario.valves {
+            let v = valve.handle;
+            chart.draw_series(std::iter::once(Circle::new((v.x, v.y), 6, RED.filled())))?;
+            let (x, mut y) = (v.x - 3.0, v.y + 1.0);
+            while valve_labels.iter().any(|&(lx, ly)| (lx - x).abs() < 6.0 && (ly - y).abs() < 1.5) {
+                y += 1.5;
+            }
+            valve_labels.push((x, y));
+            chart.draw_series(std::iter::once(Text::new(valve.name.clone(), (x, y), ("sans-serif", 13))))?;
+        }
         for (i, veh) in scenario.vehicles.iter().enumerate() {
             let c = color_of(i);
             chart.draw_series(std::iter::once(Circle::new((veh.start.x, veh.start.y), 5, c.filled())))?;
@@ -349,6 +358,28 @@ mod tests {
             }
         }
         assert!(!dir.join("t.svg.part").exists());
+        std::fs::remove_dir_all(dir).ok();
+    }
+
+    #[test]
+    fn the_map_names_every_valve() {
+        let dir = temp_dir("valves");
+        let s = Scenario::parse_with(world::scenario::FLEET_YARD_TOML, "fleet_yard.toml", &[]).unwrap();
+        let names: Vec<&str> = s.valves.iter().map(|v| v.name.as_str()).collect();
+        assert_eq!(names, ["east", "field", "near"]);
+        map_svg(&dir.join("m.svg"), &s, &[], &[]).unwrap();
+        // What each <text> element says (plotters puts it on a line of its own).
+        let texts = |file: &str| -> Vec<String> {
+            let svg = std::fs::read_to_string(dir.join(file)).unwrap();
+            svg.split("</text>").filter_map(|chunk| chunk.rsplit_once('>').map(|(_, t)| t.trim().to_string())).collect()
+        };
+        let drawn = texts("m.svg");
+        for name in names {
+            assert_eq!(drawn.iter().filter(|t| *t == name).count(), 1, "the map lacks the valve {name}: {drawn:?}");
+        }
+        // The single-valve yard keeps its one "valve" label.
+        map_svg(&dir.join("b.svg"), &Scenario::builtin(), &[], &[]).unwrap();
+        assert_eq!(texts("b.svg").iter().filter(|t| *t == "valve").count(), 1);
         std::fs::remove_dir_all(dir).ok();
     }
 }

@@ -26,7 +26,7 @@ const CAP_POINTS: usize = 32;
 /// What the page shows, all of it plain data.
 #[derive(Debug, Clone, Copy)]
 pub struct Replay<'a> {
-    /// The yard: bounds, obstacles, the valve, and the vehicles (their order gives the colours).
+    /// The yard: bounds, obstacles, the valves, and the vehicles (their order gives the colours).
     pub scenario: &'a Scenario,
     /// The flown tracks, mission time (s) against local ENU (m).
     pub tracks: &'a [Track],
@@ -58,7 +58,7 @@ struct Data {
     name: String,
     bounds: [[f64; 3]; 2],
     obstacles: Vec<ObstacleData>,
-    valve: [f64; 3],
+    valves: Vec<ValveData>,
     vehicles: Vec<VehicleData>,
     marks: Vec<MarkData>,
     /// Mission time at the slider's right end.
@@ -79,6 +79,16 @@ struct ObstacleData {
     /// Any other cylinder's footprint from above (a convex polygon).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     outline: Vec<[f64; 2]>,
+}
+
+#[derive(Debug, Serialize)]
+struct ValveData {
+    name: String,
+    /// The grip point's element id: `valve-grip` for the first (as when there
+    /// was only one), `valve-grip-{index}` for the others.
+    id: String,
+    /// Where the UAV holds to grip it: the point drawn.
+    grip: [f64; 3],
 }
 
 #[derive(Debug, Serialize)]
@@ -114,6 +124,11 @@ pub fn colour_of(i: usize) -> String {
 fn slug(name: &str) -> String {
     let s: String = name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect();
     if s.is_empty() { "_".into() } else { s }
+}
+
+/// The `i`-th valve's element id; by index, since valve names need not be id-safe.
+fn valve_id(i: usize) -> String {
+    if i == 0 { "valve-grip".into() } else { format!("valve-grip-{i}") }
 }
 
 fn xyz(v: &Vector3<f64>) -> [f64; 3] {
@@ -231,7 +246,7 @@ fn data(r: &Replay<'_>) -> Data {
         name: r.scenario.name.clone(),
         bounds: [xyz(&b.min), xyz(&b.max)],
         obstacles: r.scenario.obstacles.iter().map(obstacle).collect(),
-        valve: xyz(&r.scenario.valve().grip_point),
+        valves: r.scenario.valves.iter().enumerate().map(|(i, v)| ValveData { name: v.name.clone(), id: valve_id(i), grip: xyz(&v.grip_point) }).collect(),
         vehicles,
         marks,
         duration,
@@ -305,6 +320,26 @@ mod tests {
         assert_eq!(v["marks"][0]["kind"], "fault");
         let given = Replay { scenario: &s, tracks: &tracks, phases: &[], marks: &marks, planned: &[], duration_s: Some(42.5) };
         assert_eq!(data(&given).duration, 42.5);
+    }
+
+    #[test]
+    fn every_valve_is_drawn_with_its_name_and_a_distinct_id() {
+        let s = Scenario::parse_with(world::scenario::FLEET_YARD_TOML, "fleet_yard.toml", &[]).unwrap();
+        let r = Replay { scenario: &s, tracks: &[], phases: &[], marks: &[], planned: &[], duration_s: None };
+        let d = data(&r);
+        let drawn: Vec<(&str, &str)> = d.valves.iter().map(|v| (v.name.as_str(), v.id.as_str())).collect();
+        assert_eq!(drawn, [("east", "valve-grip"), ("field", "valve-grip-1"), ("near", "valve-grip-2")]);
+        assert_eq!(d.valves[1].grip, xyz(&s.valves[1].grip_point));
+        let html = replay_html(&r).unwrap();
+        for name in ["east", "field", "near"] {
+            assert!(html.contains(&format!("\"name\":\"{name}\"")), "the page's data lacks the valve {name}");
+        }
+        // The page draws from the list, naming each; nothing reads the old single field.
+        assert!(TEMPLATE.contains("data.valves.forEach") && TEMPLATE.contains("label(v.name,") && !TEMPLATE.contains("data.valve["));
+        // One valve keeps the old id, so a single-valve page looks as before.
+        let b = Scenario::builtin();
+        let one = data(&Replay { scenario: &b, ..r });
+        assert_eq!(one.valves.iter().map(|v| (v.name.as_str(), v.id.as_str())).collect::<Vec<_>>(), [("valve", "valve-grip")]);
     }
 
     #[test]

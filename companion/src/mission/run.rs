@@ -14,7 +14,7 @@ use std::time::Duration;
 use anyhow::{Context, bail};
 use nalgebra::Vector3;
 use taems::dtc::Criteria;
-use taems::gpgp::{Agent, AgentConfig, Event};
+use taems::gpgp::{Agent, AgentConfig, Evaluator, Event};
 use taems::Tree;
 use tokio::sync::watch;
 use world::collision::RobotKind;
@@ -23,6 +23,7 @@ use world::VehicleKind;
 use super::behaviour::Behaviour;
 use super::evaluate::VehicleEvaluator;
 use super::execute::{ExecuteError, MethodRunner};
+use super::methods::{Methods, PlannedMethods};
 use super::geometry::{EXECUTION_CLEARANCE_M, default_plan_options};
 use super::monitor::{DRAIN_TOLERANCE, Fault, Monitor, drain_factor, gps_ok};
 use super::plots::{Phase, Track};
@@ -72,9 +73,8 @@ struct MissionRun<'a> {
     battery_energy: f64,
     json: bool,
     situation: Arc<Situation>,
-    /// Costs of the current plan's methods, for the report and the battery check.
-    costs: VehicleEvaluator,
-    runner: Arc<MethodRunner>,
+    /// The current plan's methods: their costs (for the report and the battery check) and runners.
+    methods: Box<dyn Methods>,
     carriage: watch::Sender<Carriage>,
     done_tx: tokio::sync::mpsc::Sender<(String, Result<(), Fault>, bool)>,
     running: Option<Running>,
@@ -139,7 +139,7 @@ impl MissionRun<'_> {
     /// The planned energy of these methods in the current plan.
     fn planned_energy<'l>(&mut self, labels: impl Iterator<Item = &'l str>) -> f64 {
         // (+ 0.0: an empty sum of f64 is -0.0.)
-        labels.filter_map(|l| self.costs.costing(l).map(|c| c.energy)).sum::<f64>() + 0.0
+        labels.filter_map(|l| self.methods.costing(l).map(|c| c.energy)).sum::<f64>() + 0.0
     }
 
     /// The planned energy of what is left of `entries` (methods not finished yet).
@@ -152,6 +152,13 @@ impl MissionRun<'_> {
         let Some(behaviour) = Behaviour::of_label(&label) else {
             bail!("method `{label}` names no behaviour");
         };
+        let runner = match self.methods.runner(&label) {
+            Ok(r) => r,
+            Err(why) => {
+                self.on_fault(session, Fault::MethodFailed { method: label, why });
+                return Ok(());
+            }
+        };
         let now = session.now_s();
         session.agent_mut().method_started(now, &label);
         let (stop, stop_rx) = watch::channel(false);
@@ -159,7 +166,7 @@ impl MissionRun<'_> {
         self.monitor.method_started(matches!(behaviour, Behaviour::Drive(_)));
         self.carriage.send_replace(Carriage { carrying: matches!(behaviour, Behaviour::Carry | Behaviour::SetDown), carried: label.ends_with("_carried") });
         emit(self.json, &ProgressLine::method(&self.name, &method_name, behaviour.phase_name(), 0.0));
-        let (runner, tx, vehicle, json) = (self.runner.clone(), self.done_tx.clone(), self.name.clone(), self.json);
+        let (tx, vehicle, json) = (self.done_tx.clone(), self.name.clone(), self.json);
         tokio::spawn(async move {
             let mut last = -10.0;
             let mut report_progress = |primitive: &'static str, p: &crate::primitives::Progress| {
@@ -192,7 +199,7 @@ impl MissionRun<'_> {
                 session.agent_mut().method_finished(now, &label);
                 self.finished.insert(label.clone());
                 let factor = self.situation.current().cost_factor.max(1e-9);
-                self.nominal_done += self.costs.costing(&label).map_or(0.0, |c| c.energy / factor);
+                self.nominal_done += self.methods.costing(&label).map_or(0.0, |c| c.energy / factor);
                 self.check_battery(session);
             }
             Err(fault) => {
@@ -305,7 +312,7 @@ impl MissionRun<'_> {
         }
         // The map with every obstacle sensed so far: the runner plans its legs on it.
         let Ok(ctx) = self.situation.now() else { return };
-        self.runner = Arc::new(self.runner.with_context(&ctx));
+        self.methods.map_changed(&ctx);
         let blocks_path = self.blocks_remaining_path(session, &ctx);
         self.on_fault(session, Fault::Obstacle { names, blocks_path });
     }
@@ -319,7 +326,7 @@ impl MissionRun<'_> {
         let Ok(robot) = ctx.world.robot(robot) else { return false };
         let left: Vec<String> = session.agent().schedule().into_iter().map(|e| e.label).filter(|l| !self.finished.contains(l)).collect();
         let here = self.companion.vehicle.snapshot().position_m();
-        left.iter().filter_map(|l| self.costs.costing(l).and_then(|c| c.motion.clone())).any(|m| {
+        left.iter().filter_map(|l| self.methods.costing(l).and_then(|c| c.motion)).any(|m| {
             // Only what is ahead: a drive's path from the point nearest to the vehicle on.
             let from = here.map_or(0, |h| nearest(&m.waypoints, h));
             !ctx.world.path_valid(robot, &m.waypoints[from..], EXECUTION_CLEARANCE_M * 0.5)
@@ -371,13 +378,12 @@ impl MissionRun<'_> {
             }
             Event::FinalSchedule { entries, alternative, epoch } => {
                 let ctx = self.situation.current();
-                self.costs.adopt_current();
-                self.runner = Arc::new(self.runner.with_context(&ctx));
+                self.methods.plan_adopted(&ctx);
                 let alternative: std::collections::BTreeMap<String, String> = alternative.into_iter().collect();
                 let cost_left = self.energy_left(&entries);
                 if epoch == 0 {
                     self.report.planned_cost = self.planned_energy(entries.iter().map(|e| e.label.as_str()));
-                    self.report.planned_path = entries.iter().filter_map(|e| self.costs.costing(&e.label).and_then(|c| c.motion.clone())).flat_map(|m| m.waypoints).map(|p| [p.x, p.y, p.z]).collect();
+                    self.report.planned_path = entries.iter().filter_map(|e| self.methods.costing(&e.label).and_then(|c| c.motion)).flat_map(|m| m.waypoints).map(|p| [p.x, p.y, p.z]).collect();
                     tracing::info!(alternative = ?alternative, planned_cost = self.report.planned_cost, "final schedule agreed");
                 } else if let Some(r) = self.report.replans.iter_mut().rev().find(|r| r.epoch == epoch) {
                     r.to = Some(alternative.clone());
@@ -443,9 +449,18 @@ fn nearest(path: &[Vector3<f64>], p: Vector3<f64>) -> usize {
     (0..path.len()).min_by(|a, b| d(a).total_cmp(&d(b))).unwrap_or(0).min(path.len().saturating_sub(2))
 }
 
-/// Takes part in the mission until every agent is done (or it fails). `deck` (e.g. from
-/// the UGV's autopilot) overrides the UAV's deck source, which is otherwise the state the
-/// UGV's companion publishes.
+/// What a vehicle's part of a mission runs on, besides its companion and the link.
+pub struct MissionParts {
+    /// Where the team stands: the map, the vehicles, how dear this vehicle's motions are.
+    pub situation: Arc<Situation>,
+    /// The agent's evaluator of this vehicle's methods.
+    pub evaluator: Box<dyn Evaluator>,
+    pub methods: Box<dyn Methods>,
+}
+
+/// Takes part in the paper's mission until every agent is done (or it fails). `deck` (e.g.
+/// from the UGV's autopilot) overrides the UAV's deck source, which is otherwise the state
+/// the UGV's companion publishes.
 pub async fn run_mission(
     companion: &Companion,
     link: CoordinationLink,
@@ -464,11 +479,6 @@ pub async fn run_mission(
     let situation = Arc::new(Situation::new(&name, full.clone(), first, companion.vehicle.telemetry(), Some(link.peer_states())));
     let evaluator = VehicleEvaluator::live(&name, plan_options.clone(), situation.clone());
     let costs = VehicleEvaluator::live(&name, plan_options.clone(), situation.clone());
-    // The coordination link retransmits itself; the agent only backs it up.
-    let agent_config = AgentConfig { retransmit_s: 1.0, ..AgentConfig::default() };
-    let agent = Agent::new(&name, tree, criteria, Box::new(evaluator), agent_config).map_err(|e| anyhow::anyhow!("agent {name}: {e}"))?;
-    let (carriage_tx, carriage_rx) = watch::channel(Carriage::default());
-    let publisher = team_state::spawn_publisher(companion.vehicle.telemetry(), carriage_rx, link.state_publisher());
     let deck = match (deck, spec.kind, full.first_of_kind(VehicleKind::Ugv)) {
         (Some(d), _, _) => Some(d),
         (None, VehicleKind::Multicopter, Some(ugv)) => {
@@ -477,15 +487,28 @@ pub async fn run_mission(
         }
         (None, _, _) => None,
     };
+    // The runner shares the evaluators' geometry: the carried hop it flies is the
+    // one they priced, and it is not planned again while the vehicles wait.
+    let ctx = situation.current();
+    let runner = Arc::new(MethodRunner::on(&ctx, plan_options, companion.executor.clone(), deck));
+    let parts = MissionParts { situation, evaluator: Box::new(evaluator), methods: Box::new(PlannedMethods { costs, runner }) };
+    run_with(companion, link, tree, criteria, parts, options).await
+}
+
+/// Takes part in a mission on `parts` until every agent is done (or it fails).
+pub async fn run_with(companion: &Companion, link: CoordinationLink, tree: Tree, criteria: Criteria, parts: MissionParts, options: MissionRunOptions) -> anyhow::Result<MissionReport> {
+    let name = companion.vehicle_name.clone();
+    let spec = companion.scenario.vehicle(&name).context("the vehicle is not in the scenario")?.clone();
+    // The coordination link retransmits itself; the agent only backs it up.
+    let agent_config = AgentConfig { retransmit_s: 1.0, ..AgentConfig::default() };
+    let agent = Agent::new(&name, tree, criteria, parts.evaluator, agent_config).map_err(|e| anyhow::anyhow!("agent {name}: {e}"))?;
+    let (carriage_tx, carriage_rx) = watch::channel(Carriage::default());
+    let publisher = team_state::spawn_publisher(companion.vehicle.telemetry(), carriage_rx, link.state_publisher());
     let mut session = AgentSession::new(agent, link);
     if options.initiator {
         session.start();
     }
 
-    // The runner shares the evaluators' geometry: the carried hop it flies is the
-    // one they priced, and it is not planned again while the vehicles wait.
-    let ctx = situation.current();
-    let runner = Arc::new(MethodRunner::on(&ctx, plan_options, companion.executor.clone(), deck));
     let track = Arc::new(Mutex::new(Track { vehicle: name.clone(), samples: Vec::new() }));
     let sampler = tokio::spawn(sample_track(companion.vehicle.clone(), track.clone()));
     let (done_tx, mut done_rx) = tokio::sync::mpsc::channel(4);
@@ -496,9 +519,8 @@ pub async fn run_mission(
         sensing_range_m: spec.sensing_range_m,
         battery_energy: spec.battery_energy,
         json: options.progress_json,
-        situation,
-        costs,
-        runner,
+        situation: parts.situation,
+        methods: parts.methods,
         carriage: carriage_tx,
         done_tx,
         running: None,
@@ -562,7 +584,7 @@ pub async fn run_mission(
 }
 
 /// The vehicle's position, once telemetry has it.
-async fn wait_position(companion: &Companion) -> anyhow::Result<Vector3<f64>> {
+pub async fn wait_position(companion: &Companion) -> anyhow::Result<Vector3<f64>> {
     let mut rx = companion.vehicle.telemetry();
     let wait = async {
         loop {

@@ -15,7 +15,7 @@ use tokio::sync::watch;
 use world::collision::RobotKind;
 use world::{Scenario, VehicleKind, World};
 
-use super::geometry::{EXECUTION_CLEARANCE_M, Lift, MissionGeometry, default_plan_options};
+use super::geometry::{EXECUTION_CLEARANCE_M, GeometryError, Lift, MissionGeometry, default_plan_options};
 use super::MissionError;
 use crate::coordination::{PeerStates, STALE_AFTER};
 use crate::vehicle::Telemetry;
@@ -50,6 +50,13 @@ impl PlanningContext {
         let geometry = if lift { MissionGeometry::new(&scenario, &world)? } else { MissionGeometry::without_lift(&scenario)? };
         let position = reference_point(&scenario, vehicle, position);
         Ok(PlanningContext { scenario, world, geometry, position, cost_factor })
+    }
+
+    /// A context on given points (a fleet's methods carry their own: these only stand in).
+    pub fn on_geometry(scenario: Scenario, vehicle: &str, position: Vector3<f64>, cost_factor: f64, geometry: MissionGeometry) -> PlanningContext {
+        let world = Arc::new(World::new(&scenario));
+        let position = reference_point(&scenario, vehicle, position);
+        PlanningContext { scenario, world, geometry, position, cost_factor }
     }
 }
 
@@ -174,7 +181,11 @@ impl Situation {
                 return Ok(ctx);
             }
         }
-        PlanningContext::with_lift(scenario, &self.vehicle, at, self.cost_factor(), lift)
+        match PlanningContext::with_lift(scenario.clone(), &self.vehicle, at, self.cost_factor(), lift) {
+            // A fleet without a UGV: its points stand in as before.
+            Err(MissionError::Geometry(GeometryError::Missing(_))) if !lift => Ok(PlanningContext::on_geometry(scenario, &self.vehicle, at, self.cost_factor(), before.geometry.clone())),
+            r => r,
+        }
     }
 }
 
