@@ -42,6 +42,8 @@ pub fn assert_same_schedule(report: &serde_json::Value, planned: &serde_json::Va
     }
 }
 
+/// Headless Chromium for the demo's pages.
+pub mod browser;
 pub mod coordination;
 /// Coordination among many agents: fleet trees, a lossy UDP mesh, MAVProxy routers.
 pub mod fleet;
