@@ -15,14 +15,17 @@ use crate::mission::{self, demo, geometry, plan};
 /// `companion demo` arguments.
 #[derive(Debug, Clone, Args)]
 pub struct DemoArgs {
-    /// Scenario file (default: the built-in valve_yard).
+    /// Scenario file (default: the built-in valve_yard). A fleet (anything but one UAV, one
+    /// UGV and one valve, e.g. world/scenarios/fleet_yard.toml) is planned as a fleet and
+    /// every valve is turned.
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
     /// Override a scenario key, e.g. --set uav.energy_per_m_carrying=20 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub overrides: Vec<Override>,
     /// Folder for summary.json, the plots (trajectories.svg, map.svg, schedule.svg),
-    /// one .tlog per vehicle and the logs.
+    /// replay.html, one .tlog per vehicle, the logs, and for a fleet the generated
+    /// mission every companion ran (mission.toml).
     #[arg(long, value_name = "DIR", default_value = "demo-out")]
     pub out: PathBuf,
     /// Simulated seconds per wall second.
@@ -76,7 +79,7 @@ fn plan_fleet(scenario: &Scenario, criteria: &taems::dtc::Criteria) -> anyhow::R
     Ok((p, r.mission))
 }
 
-/// Entry point of `companion demo`: 0 when the valve was turned without a
+/// Entry point of `companion demo`: 0 when every valve was turned without a
 /// collision, 2 on bad input (nothing is written then), 1 otherwise.
 pub fn main(args: DemoArgs) -> ExitCode {
     super::init_tracing_or("error");
