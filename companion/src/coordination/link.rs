@@ -13,7 +13,10 @@
 //!   sends us a coordination message; the first message to a new peer is COORD_HELLO with
 //!   our agent name, and the peer is "up" once its HELLO arrives;
 //! - every coordination message is acknowledged; unacknowledged ones are retransmitted
-//!   with a doubling timeout up to `max_retries` times, then the peer is declared lost;
+//!   with a doubling timeout up to `max_retries` times, then the peer is declared lost.
+//!   The first timeout follows the peer's measured round trip (TCP's estimator, from
+//!   `retransmit_initial` until there is a sample), and a message is resent at once when
+//!   three messages sent after it were acknowledged first;
 //! - per peer, messages are delivered exactly once and in the order sent (a bounded
 //!   reordering window); chunked documents are reassembled;
 //! - a peer silent for `peer_timeout` is declared lost; a lost peer stays lost until it
@@ -188,6 +191,8 @@ pub struct LinkStats {
     pub not_for_us: u64,
     /// Retransmissions.
     pub retransmissions: u64,
+    /// Of those, the ones made at once because later messages were acknowledged first.
+    pub fast_retransmissions: u64,
     /// Envelopes delivered as events.
     pub envelopes_delivered: u64,
     /// Coordination messages that did not fit any rule (chunk errors, beyond the window, from a lost peer).
@@ -223,7 +228,43 @@ struct InFlight {
     message: MavMessage,
     last_sent: Instant,
     timeout: Duration,
+    /// Retransmissions on timeout (too many: the peer is lost).
     retries: u32,
+    /// Sent more than once (then its acknowledgement says nothing of the round trip).
+    resent: bool,
+    /// Acknowledgements of messages sent after this one, since it was last sent.
+    later_acks: u8,
+}
+
+/// Acknowledgements of later messages after which an unacknowledged one counts as lost
+/// and is sent again at once, not after its timeout (TCP's fast retransmit): on a lossy
+/// link the window would otherwise stall on every hole for a whole timeout.
+const LATER_ACKS_FOR_LOSS: u8 = 3;
+/// However fast a peer answers, a message is not sent again sooner than this.
+const MIN_RETRANSMIT: Duration = Duration::from_millis(50);
+
+/// A peer's round-trip time, smoothed as TCP does (RFC 6298), from the acknowledgements of
+/// messages sent once.
+#[derive(Debug, Clone, Copy)]
+struct RoundTrip {
+    smoothed: Duration,
+    variation: Duration,
+}
+
+impl RoundTrip {
+    fn first(sample: Duration) -> RoundTrip {
+        RoundTrip { smoothed: sample, variation: sample / 2 }
+    }
+
+    fn update(self, sample: Duration) -> RoundTrip {
+        let error = if sample > self.smoothed { sample - self.smoothed } else { self.smoothed - sample };
+        RoundTrip { smoothed: (self.smoothed * 7 + sample) / 8, variation: (self.variation * 3 + error) / 4 }
+    }
+
+    /// The retransmission timeout it gives, within the link's bounds.
+    fn timeout(self, max: Duration) -> Duration {
+        (self.smoothed + self.variation * 4).clamp(MIN_RETRANSMIT, max.max(MIN_RETRANSMIT))
+    }
 }
 
 #[derive(Debug)]
@@ -234,6 +275,8 @@ struct Peer {
     next_seq: u16,
     in_flight: VecDeque<InFlight>,
     backlog: VecDeque<MavMessage>,
+    /// Its round-trip time, once a message sent once was acknowledged.
+    round_trip: Option<RoundTrip>,
     rx_epoch: Option<u32>,
     rx_next: u16,
     rx_buffer: HashMap<u16, MavMessage>,
@@ -248,6 +291,7 @@ impl Peer {
             next_seq: 0,
             in_flight: VecDeque::new(),
             backlog: VecDeque::new(),
+            round_trip: None,
             rx_epoch: None,
             rx_next: 0,
             rx_buffer: HashMap::new(),
@@ -481,10 +525,8 @@ impl PeerLink {
                     self.stats.dropped += 1;
                     return;
                 }
-                if let Some(p) = self.peers.get_mut(&sender) {
-                    p.last_heard = now;
-                    p.addr = from;
-                    p.in_flight.retain(|f| f.seq != ack.seq);
+                if self.peers.contains_key(&sender) {
+                    self.acknowledged(now, sender, from, ack.seq);
                     self.pump(now, sender);
                 }
             }
@@ -647,13 +689,45 @@ impl PeerLink {
         self.events.push_back(LinkEvent::PeerLost { peer: id, agent: peer.agent, reason });
     }
 
+    /// Message `seq` to `id` arrived: it leaves the window, its round trip is measured,
+    /// and messages sent before it that are still unacknowledged may be lost.
+    fn acknowledged(&mut self, now: Instant, id: PeerId, from: SocketAddr, seq: u16) {
+        let Some(peer) = self.peers.get_mut(&id) else { return };
+        peer.last_heard = now;
+        peer.addr = from;
+        let Some(at) = peer.in_flight.iter().position(|f| f.seq == seq) else { return };
+        let Some(acked) = peer.in_flight.remove(at) else { return };
+        if !acked.resent {
+            let sample = now.saturating_duration_since(acked.last_sent);
+            peer.round_trip = Some(peer.round_trip.map_or_else(|| RoundTrip::first(sample), |r| r.update(sample)));
+        }
+        let mut resend = Vec::new();
+        // The window is in the order sent: those before `at` went out earlier.
+        for f in peer.in_flight.iter_mut().take(at).filter(|f| f.last_sent <= acked.last_sent) {
+            f.later_acks += 1;
+            if f.later_acks >= LATER_ACKS_FOR_LOSS {
+                f.later_acks = 0;
+                f.resent = true;
+                f.last_sent = now;
+                resend.push(f.message.clone());
+            }
+        }
+        let addr = peer.addr;
+        for m in resend {
+            self.stats.retransmissions += 1;
+            self.stats.fast_retransmissions += 1;
+            self.queue_frame(addr, &m);
+        }
+    }
+
     /// Moves queued messages into the send window and transmits them.
     fn pump(&mut self, now: Instant, to: PeerId) {
         let window = self.config.send_window.max(1);
-        let initial = self.config.retransmit_initial;
+        let (initial, max) = (self.config.retransmit_initial, self.config.retransmit_max);
         let epoch = self.config.epoch;
         loop {
             let Some(peer) = self.peers.get_mut(&to) else { return };
+            let timeout = peer.round_trip.map_or(initial, |r| r.timeout(max));
             if peer.in_flight.len() >= window {
                 return;
             }
@@ -662,7 +736,7 @@ impl PeerLink {
             peer.next_seq = peer.next_seq.wrapping_add(1);
             payload::stamp(&mut message, to.system_id, to.component_id, epoch, seq);
             let addr = peer.addr;
-            peer.in_flight.push_back(InFlight { seq, message: message.clone(), last_sent: now, timeout: initial, retries: 0 });
+            peer.in_flight.push_back(InFlight { seq, message: message.clone(), last_sent: now, timeout, retries: 0, resent: false, later_acks: 0 });
             self.queue_frame(addr, &message);
         }
     }
@@ -683,6 +757,8 @@ impl PeerLink {
                 break;
             }
             f.retries += 1;
+            f.resent = true;
+            f.later_acks = 0;
             f.last_sent = now;
             f.timeout = (f.timeout * 2).min(max_timeout);
             resend.push(f.message.clone());

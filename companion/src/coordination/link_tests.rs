@@ -165,6 +165,59 @@ fn exactly_once_in_order_under_loss_duplication_and_reordering() {
     assert!(!p.events[A].iter().any(|e| matches!(e, LinkEvent::PeerLost { .. })), "no false peer loss");
 }
 
+/// Two links that are up, after a few messages each way (so each knows the round trip).
+fn warmed_up() -> (Pair, PeerId) {
+    let mut p = Pair::new(0.0, 0.0, 1, None);
+    assert!(p.run_until(Duration::from_secs(5), |p| p.up(A) && p.up(B)), "peers never came up");
+    let ugv = p.links[A].peer_by_agent("ugv").expect("ugv known");
+    for e in envelopes(4) {
+        p.links[A].send(p.now, ugv, &e).expect("send");
+    }
+    let n = p.received(B).len();
+    assert!(p.run_until(Duration::from_secs(6), |p| p.received(B).len() >= n + 4), "the first messages did not arrive");
+    (p, ugv)
+}
+
+#[test]
+fn a_hole_in_the_window_is_resent_as_soon_as_later_messages_are_acknowledged() {
+    let (mut p, ugv) = warmed_up();
+    let before = p.received(B).len();
+    let sent = envelopes(6);
+    // The first is lost; the five after it arrive.
+    p.loss = 1.0;
+    p.links[A].send(p.now, ugv, &sent[0]).expect("send");
+    p.step();
+    p.loss = 0.0;
+    for e in &sent[1..] {
+        p.links[A].send(p.now, ugv, e).expect("send");
+    }
+    let t0 = p.now;
+    assert!(p.run_until(Duration::from_secs(10), |p| p.received(B).len() >= before + sent.len()), "not all delivered");
+    assert_eq!(p.received(B)[before..], sent[..], "in order, each once");
+    let stats = p.links[A].stats();
+    assert!(stats.fast_retransmissions >= 1, "{stats:?}");
+    // Well before even the shortest timeout.
+    assert!(p.now - t0 < Duration::from_millis(50), "delivered {:?} after the later ones were sent", p.now - t0);
+}
+
+#[test]
+fn the_retransmission_timeout_follows_the_measured_round_trip() {
+    let (mut p, ugv) = warmed_up();
+    let before = p.received(B).len();
+    // A lone message lost: nothing comes after it, so only its timeout resends it. The
+    // round trip here is about one step, so that is the shortest timeout, not the 200 ms
+    // a link starts with.
+    p.loss = 1.0;
+    p.links[A].send(p.now, ugv, &envelopes(1)[0]).expect("send");
+    p.step();
+    p.loss = 0.0;
+    let t0 = p.now;
+    assert!(p.run_until(Duration::from_secs(5), |p| p.received(B).len() > before), "never delivered");
+    let took = p.now - t0;
+    assert!(took < Duration::from_millis(100), "resent after {took:?}");
+    assert_eq!(p.links[A].stats().fast_retransmissions, 0);
+}
+
 #[test]
 fn a_silent_peer_is_lost_within_the_timeout_and_stays_lost() {
     let mut p = Pair::new(0.0, 0.0, 5, None);
