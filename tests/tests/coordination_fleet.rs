@@ -1,13 +1,18 @@
 //! GPGP among many agents over MAVLink: eight `AgentSession`s, each on its own UDP
 //! coordination link of 127.0.0.1, all their traffic through a mesh relay dropping 20 % of
 //! the datagrams, reach the same alternative and final schedules as the same eight agents
-//! on the in-memory bus; and four sessions that reach each other only through MAVProxy
-//! (one router per vehicle, forwarding to the other three) do the same.
+//! on the in-memory bus, on a fixture tree and on the mission generated for a random fleet
+//! yard; and four sessions that reach each other only through MAVProxy (one router per
+//! vehicle, forwarding to the other three) do the same.
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use companion::coordination::{AgentSession, CoordinationLink};
+use companion::fleet::plan::fleet_mission;
+use companion::mission::geometry::default_plan_options;
+use nalgebra::Vector3;
+use world::generate::{YardOptions, random_fleet_yard};
 use mission_tests::coordination::link;
 use mission_tests::fleet::{FLEET4, FLEET8, LossyMesh, TeamRun, free_udp_port, mavproxy_router, run_team};
 use mission_tests::sitl::scratch_dir;
@@ -26,19 +31,19 @@ fn tree(src: &str) -> Tree {
 }
 
 /// The same agents on the in-memory bus (no loss).
-fn in_memory(tree: &Tree) -> Report {
+fn in_memory(tree: &Tree, criteria: &Criteria) -> Report {
     let started = Instant::now();
-    let report = coordinate_with(tree, &Criteria::default(), BTreeMap::new(), BusConfig::default(), config()).expect("in memory");
+    let report = coordinate_with(tree, criteria, BTreeMap::new(), BusConfig::default(), config()).expect("in memory");
     eprintln!("in memory: {} agents agreed in {:.1} ms wall", tree.agents.len(), started.elapsed().as_secs_f64() * 1000.0);
     report
 }
 
-fn sessions(tree: &Tree, links: Vec<CoordinationLink>) -> Vec<AgentSession> {
+fn sessions(tree: &Tree, criteria: &Criteria, links: Vec<CoordinationLink>) -> Vec<AgentSession> {
     tree.agents
         .iter()
         .zip(links)
         .map(|(name, link)| {
-            let agent = Agent::new(name, tree.clone(), Criteria::default(), Box::new(FileEvaluator), config()).expect("agent");
+            let agent = Agent::new(name, tree.clone(), criteria.clone(), Box::new(FileEvaluator), config()).expect("agent");
             AgentSession::new(agent, link)
         })
         .collect()
@@ -84,11 +89,10 @@ fn report(run: &TeamRun, what: &str) {
     );
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn eight_sessions_over_udp_with_20_percent_loss_agree_with_memory() {
-    let tree = tree(FLEET8);
-    assert_eq!(tree.agents.len(), 8);
-    let want = in_memory(&tree);
+/// The agents of `tree`, each on its own UDP link, through a mesh dropping 20 % of the
+/// datagrams, agree as the same agents do in memory.
+async fn over_udp_with_20_percent_loss(tree: &Tree, criteria: &Criteria, what: &str) -> Report {
+    let want = in_memory(tree, criteria);
     let mesh = LossyMesh::start(tree.agents.len(), 0.2, 17).await;
     let mut links = Vec::new();
     for (i, name) in tree.agents.iter().enumerate() {
@@ -97,22 +101,55 @@ async fn eight_sessions_over_udp_with_20_percent_loss_agree_with_memory() {
         links.push(l);
     }
     let discovery = Instant::now();
-    all_up(&tree, &mut links, Duration::from_secs(30)).await;
-    eprintln!("8 links up (56 directed peer pairs) in {:.2} s", discovery.elapsed().as_secs_f64());
-    let run = run_team(sessions(&tree, links), "uav1", Duration::from_secs(120)).await.unwrap_or_else(|e| panic!("{e}"));
+    all_up(tree, &mut links, Duration::from_secs(30)).await;
+    eprintln!("{} links up in {:.2} s", links.len(), discovery.elapsed().as_secs_f64());
+    let run = run_team(sessions(tree, criteria, links), &tree.agents[0], Duration::from_secs(120)).await.unwrap_or_else(|e| panic!("{e}"));
     let (forwarded, dropped) = mesh.counts();
-    report(&run, "8 agents over UDP, 20 % loss");
+    report(&run, what);
     eprintln!("mesh forwarded {forwarded} datagrams, dropped {dropped} ({:.1} %)", 100.0 * dropped as f64 / (forwarded + dropped).max(1) as f64);
     assert!(dropped > 0 && run.link_totals().retransmissions > 0);
-    assert_same_as_in_memory(&run, &want, "8 agents over UDP with 20 % loss");
+    assert_same_as_in_memory(&run, &want, what);
     assert!(run.agreed_after_s() < 60.0);
+    want
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn eight_sessions_over_udp_with_20_percent_loss_agree_with_memory() {
+    let tree = tree(FLEET8);
+    assert_eq!(tree.agents.len(), 8);
+    over_udp_with_20_percent_loss(&tree, &Criteria::default(), "8 agents over UDP, 20 % loss").await;
+}
+
+/// The mission `companion plan --emit-mission` generates for a random yard of 4 UAVs,
+/// 4 UGVs and 3 valves, and the energy of the plan behind it.
+fn generated_fleet_mission() -> (Tree, f64) {
+    let options = YardOptions { size: Vector3::new(100.0, 100.0, 20.0), ..YardOptions::default() };
+    let scenario = random_fleet_yard(1, 60, 4, 4, 3, &options);
+    let started = Instant::now();
+    let m = fleet_mission(&scenario, &default_plan_options(), Duration::from_secs(60)).expect("the fleet is planned");
+    eprintln!("generated the mission in {:.2} s: energy {:.1}, proven {}", started.elapsed().as_secs_f64(), m.energy, m.proven);
+    assert!(m.proven, "the plan is not proven, so the tree is not the least one's");
+    (tree(&m.toml), m.energy)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn eight_sessions_agree_on_a_generated_fleet_mission_over_udp_with_20_percent_loss() {
+    let (tree, energy) = generated_fleet_mission();
+    assert_eq!(tree.agents.len(), 8, "{:?}", tree.agents);
+    let methods = tree.methods_in_order().len();
+    // The companions' default criteria: every valve, the least energy, then the shortest.
+    let criteria = companion::mission::load_criteria(None).expect("the built-in criteria");
+    let want = over_udp_with_20_percent_loss(&tree, &criteria, &format!("8 agents on a generated mission of {methods} methods, over UDP with 20 % loss")).await;
+    // What they agree on is the plan the search found, every valve turned.
+    assert!((want.cost - energy).abs() < 1e-6 * energy, "agreed {} against the plan's {energy}", want.cost);
+    assert_eq!(want.alternative.len(), 3, "{:?}", want.alternative);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn four_sessions_through_mavproxy_routers_agree_with_memory() {
     let tree = tree(FLEET4);
     assert_eq!(tree.agents.len(), 4);
-    let want = in_memory(&tree);
+    let want = in_memory(&tree, &Criteria::default());
     let dir = scratch_dir("coord_fleet_mavproxy");
     // Each vehicle's companion talks to its own MAVProxy only; each MAVProxy forwards to
     // the other companions, and what they answer goes back through it.
@@ -135,7 +172,7 @@ async fn four_sessions_through_mavproxy_routers_agree_with_memory() {
     // MAVProxy takes a while to start on a busy machine.
     all_up(&tree, &mut links, Duration::from_secs(90)).await;
     eprintln!("4 links up through 4 MAVProxy routers in {:.2} s", discovery.elapsed().as_secs_f64());
-    let run = run_team(sessions(&tree, links), "uav1", Duration::from_secs(60)).await.unwrap_or_else(|e| panic!("{e}"));
+    let run = run_team(sessions(&tree, &Criteria::default(), links), "uav1", Duration::from_secs(60)).await.unwrap_or_else(|e| panic!("{e}"));
     report(&run, "4 agents through MAVProxy");
     // Every router sends each frame to all its outs: the others see the copies not for them.
     assert!(run.link_totals().not_for_us > 0);
