@@ -204,7 +204,38 @@ pub fn first_feasible(p: &Problem) -> Result<Option<Rated>, PlanError> {
     let all = candidates(p)?;
     let mut order: Vec<(f64, usize)> = all.iter().enumerate().map(|(i, t)| (lower_bound(p, t), i)).collect();
     order.sort_by(|a, b| a.0.total_cmp(&b.0));
-    Ok(order.into_iter().map(|(_, i)| &all[i]).filter(|t| points_clear(p, t) && carry_point_over(p.world, t.pick_up).is_ok()).find_map(|t| rate(p, t).ok()))
+    let feasible = |t: &Transfer| -> Option<Rated> {
+        let driven = drives(p, t).ok()?;
+        // Any real hop will do here: the one straight over the top needs no planning.
+        match hop_over_the_top(p, t) {
+            Some(hop) => Some(Rated { transfer: t.clone(), cost: driven + motion_cost(p.uav, path_length(&hop), MotionMode::Carrying), hop }),
+            None => with_hop(p, t, driven).ok(),
+        }
+    };
+    Ok(order.into_iter().map(|(_, i)| &all[i]).filter(|t| points_clear(p, t) && carry_point_over(p.world, t.pick_up).is_ok()).find_map(feasible))
+}
+
+/// Heights a hop over the top tries, above the higher of its two ends.
+const OVER_THE_TOP_STEP_M: f64 = 0.25;
+
+/// A carried hop without a planner: straight up from over the pick-up point, across at
+/// one height, straight down over the set-down point, at the lowest height (in steps of
+/// [`OVER_THE_TOP_STEP_M`]) where the pair keeps the planner's clearance; none if no
+/// height within reach does. A path the vehicles could fly, not the shortest.
+fn hop_over_the_top(p: &Problem, t: &Transfer) -> Option<Vec<Vector3<f64>>> {
+    let robot = p.world.robot(RobotKind::UavCarryingUgv).ok()?;
+    let (a, b) = (carry_point_over(p.world, t.pick_up).ok()?, carry_point_over(p.world, t.set_down).ok()?);
+    let top = robot.reach().1.z;
+    let mut height = a.z.max(b.z);
+    while height <= top {
+        let mut path = vec![a, Vector3::new(a.x, a.y, height), Vector3::new(b.x, b.y, height), b];
+        path.dedup_by(|q, r| (*q - *r).norm() < 1e-9);
+        if p.world.path_valid(robot, &path, p.options.clearance_m) {
+            return Some(path);
+        }
+        height += OVER_THE_TOP_STEP_M;
+    }
+    None
 }
 
 /// As [`choose`], kept per world, vehicles, goal and options for the process
@@ -313,6 +344,28 @@ mod tests {
                 assert!(chosen.cost <= rated.cost, "{extra} {sets:?}: {chosen:?} dearer than the paper's {paper:?} at {}", rated.cost);
             }
         }
+    }
+
+    #[test]
+    fn the_first_feasible_transfer_hops_straight_over_the_top_and_costs_no_less_than_the_chosen() {
+        let s = Scenario::builtin();
+        let world = World::new(&s);
+        let options = default_plan_options();
+        let (uav, ugv) = (s.first_of_kind(VehicleKind::Multicopter).unwrap(), s.first_of_kind(VehicleKind::Ugv).unwrap());
+        let p = Problem { world: &world, uav, ugv, goal: s.valve().ugv_goal, clearance_m: EXECUTION_CLEARANCE_M, standoff_m: EXECUTION_CLEARANCE_M + 0.1, options: &options };
+        let first = first_feasible(&p).unwrap().expect("a lift over the pipeline");
+        let hop = &first.hop;
+        // Up, across at one height, down: no planner needed.
+        assert_eq!(hop.len(), 4, "{hop:?}");
+        assert!(hop[1].z > hop[0].z && (hop[1].z - hop[2].z).abs() < 1e-12 && hop[3].z < hop[2].z, "{hop:?}");
+        let robot = world.robot(RobotKind::UavCarryingUgv).unwrap();
+        assert!(world.path_valid(robot, hop, EXECUTION_CLEARANCE_M), "the hop keeps the planner's clearance");
+        // Lower by a step, it would not.
+        let lower: Vec<Vector3<f64>> = hop.iter().enumerate().map(|(i, q)| if i == 1 || i == 2 { q - Vector3::z() * OVER_THE_TOP_STEP_M } else { *q }).collect();
+        assert!(lower[1].z <= hop[0].z.max(hop[3].z) || !world.path_valid(robot, &lower, EXECUTION_CLEARANCE_M));
+        // A real cost, never below the cheapest transfer's.
+        let chosen = choose(&p).unwrap().unwrap();
+        assert!(first.cost >= chosen.cost - 1e-9, "{} < {}", first.cost, chosen.cost);
     }
 
     #[test]
