@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use mission_tests::binary;
+use mission_tests::{binary, workspace_root};
 
 fn scratch(test: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("cli-bad-input-{test}-{}", std::process::id()));
@@ -90,6 +90,11 @@ fn every_subcommand_refuses_a_missing_file_bad_toml_and_an_unknown_key_in_one_li
     refuses("companion", &["schedule", missing], "no-such.toml");
     refuses("companion", &["schedule", bad], "bad.toml:3:");
     refuses("companion", &["run", "--vehicle", "nobody"], "nobody");
+    // A goal the mission does not have: the paper's is `valve`, a fleet's `valves`.
+    let fleet_yard = workspace_root().join("world/scenarios/fleet_yard.toml");
+    let fleet_yard = fleet_yard.to_str().unwrap();
+    refuses("companion", &["run", "--vehicle", "uav1", "--scenario", fleet_yard, "--goal", "valve"], "`valves`");
+    refuses("companion", &["run", "--vehicle", "uav", "--goal", "valves"], "`valve`");
     refuses("sitl", &["--scenario", missing], "no-such.toml");
     refuses("sitl", &["--scenario", bad], "bad.toml:3:");
     refuses("sitl", &["--set", "ugv.wingspan=3"], "wingspan");

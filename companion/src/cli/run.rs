@@ -122,10 +122,19 @@ impl VehicleArgs {
     /// Loads the scenario and starts the companion runtime: a bad scenario or an
     /// unknown vehicle name is the user's input (exit 2).
     pub fn start_companion(&self) -> anyhow::Result<Companion> {
+        self.start_companion_on(self.load_scenario()?)
+    }
+
+    /// The scenario (a bad one is the user's input).
+    pub fn load_scenario(&self) -> anyhow::Result<Scenario> {
+        Ok(Scenario::load_or_builtin(self.scenario.as_deref(), &self.overrides).map_err(|e| super::BadInput(e.to_string()))?)
+    }
+
+    /// Starts the companion runtime on `scenario`: an unknown vehicle name is the user's input.
+    pub fn start_companion_on(&self, scenario: Scenario) -> anyhow::Result<Companion> {
         if self.max_start_error.is_nan() || self.max_start_error < 0.0 {
             return Err(super::BadInput(format!("--max-start-error must be a distance in metres, 0 or more (got {})", self.max_start_error)).into());
         }
-        let scenario = Scenario::load_or_builtin(self.scenario.as_deref(), &self.overrides).map_err(|e| super::BadInput(e.to_string()))?;
         let config = CompanionConfig {
             scenario,
             vehicle: self.vehicle.clone(),
@@ -150,13 +159,17 @@ async fn run_async(args: RunArgs) -> anyhow::Result<()> {
     if let Some(d) = &deck_link {
         vehicle_args.links.push(d.clone());
     }
-    let companion = vehicle_args.start_companion()?;
-    vehicle_args.connect(&companion).await?;
-    tracing::info!("{}", summary(&companion.vehicle.snapshot()));
+    let scenario = vehicle_args.load_scenario()?;
     // A fixed coordination port joins the mission too: such a companion waits
     // for its peers' heartbeats (through a router, say) instead of naming them.
-    if !args.coordination.peers.is_empty() || args.mission.goal.is_some() || args.coordination.bind.port() != 0 {
-        let outcome = run_mission(&companion, &args).await;
+    let joins = !args.coordination.peers.is_empty() || args.mission.goal.is_some() || args.coordination.bind.port() != 0;
+    // The mission is the user's input: refused before anything starts.
+    let mission = if joins { Some(prepare_mission(&scenario, &args)?) } else { None };
+    let companion = vehicle_args.start_companion_on(scenario)?;
+    vehicle_args.connect(&companion).await?;
+    tracing::info!("{}", summary(&companion.vehicle.snapshot()));
+    if let Some(mission) = mission {
+        let outcome = run_mission(&companion, &args, mission).await;
         // Let the hub flush the tlog.
         tokio::time::sleep(Duration::from_millis(100)).await;
         return outcome;
@@ -178,14 +191,10 @@ async fn run_async(args: RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The mission this companion takes part in: the given file, a fleet's generated
-/// mission (a scenario with other than one UAV, one UGV and one valve), or the paper's.
-fn mission_tree(companion: &Companion, args: &RunArgs) -> anyhow::Result<taems::Tree> {
+/// A fleet's mission generated here, as `companion plan --emit-mission` would write it.
+fn generated_fleet_mission(scenario: &Scenario) -> anyhow::Result<taems::Tree> {
     let bad = |e: &dyn std::fmt::Display| anyhow::Error::from(super::BadInput(e.to_string()));
-    if args.mission.mission_file.is_some() || !fleet::is_fleet(&companion.scenario) {
-        return mission::load_mission(args.mission.mission_file.as_deref()).map_err(|e| bad(&e));
-    }
-    let generated = fleet::plan::fleet_mission(&companion.scenario, &mission::geometry::default_plan_options(), fleet::plan::DEFAULT_SEARCH_TIME).map_err(|e| bad(&e))?;
+    let generated = fleet::plan::fleet_mission(scenario, &mission::geometry::default_plan_options(), fleet::plan::DEFAULT_SEARCH_TIME).map_err(|e| bad(&e))?;
     if !generated.proven {
         tracing::warn!("the fleet plan was not proven least within the search time, so another companion may generate another mission: give every companion the same --mission-file (companion plan --emit-mission FILE)");
     }
@@ -193,15 +202,35 @@ fn mission_tree(companion: &Companion, args: &RunArgs) -> anyhow::Result<taems::
     taems::format::parse_toml("the generated fleet mission", &generated.toml).map_err(|e| bad(&e))
 }
 
-/// The mission part of `companion run`: coordinate over the peer link, then fly.
-async fn run_mission(companion: &Companion, args: &RunArgs) -> anyhow::Result<()> {
-    let tree = mission_tree(companion, args)?;
-    let is_fleet = tree.label(tree.root) == fleet::tree::ROOT;
+/// The mission a companion takes part in, checked: its tree, whether it is a fleet's, its criteria.
+struct Mission {
+    tree: taems::Tree,
+    is_fleet: bool,
+    criteria: taems::dtc::Criteria,
+}
+
+/// The mission this companion takes part in: the given file, a fleet's generated mission
+/// (a scenario with other than one UAV, one UGV and one valve), or the paper's; refused
+/// (before anything is generated) for a goal it does not have.
+fn prepare_mission(scenario: &Scenario, args: &RunArgs) -> anyhow::Result<Mission> {
+    let generate = args.mission.mission_file.is_none() && fleet::is_fleet(scenario);
+    let given = if generate { None } else { Some(mission::load_mission(args.mission.mission_file.as_deref()).map_err(|e| super::BadInput(e.to_string()))?) };
+    let is_fleet = given.as_ref().is_none_or(|t| t.label(t.root) == fleet::tree::ROOT);
     let known = if is_fleet { FLEET_GOAL } else { "valve" };
     if let Some(goal) = args.mission.goal.as_deref().filter(|g| *g != known) {
         return Err(super::BadInput(format!("unknown goal {goal:?}: this mission's goal is `{known}`")).into());
     }
     let criteria = mission::load_criteria(args.mission.criteria.as_deref()).map_err(|e| super::BadInput(e.to_string()))?;
+    let tree = match given {
+        Some(t) => t,
+        None => generated_fleet_mission(scenario)?,
+    };
+    Ok(Mission { tree, is_fleet, criteria })
+}
+
+/// The mission part of `companion run`: coordinate over the peer link, then fly.
+async fn run_mission(companion: &Companion, args: &RunArgs, mission: Mission) -> anyhow::Result<()> {
+    let Mission { tree, is_fleet, criteria } = mission;
     let link = crate::coordination::start_link(&args.coordination, &companion.vehicle_name, companion.sysid).await.context("starting the coordination link")?;
     // `--deck-from` is the last extra link (run_async appends it).
     let deck = args.mission.deck_from.as_ref().and_then(|_| companion.deck_from(*companion.extra_links.last()?));
