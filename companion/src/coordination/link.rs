@@ -34,6 +34,7 @@ use mavlink::MavHeader;
 use taems::gpgp::Envelope;
 
 use super::chunk::{ReassemblyLimits, Reassembler};
+use super::round_trip::RoundTrip;
 use super::dialect::{COORD_ACK_DATA, COORD_VEHICLE_STATE_DATA, HEARTBEAT_DATA, MavAutopilot, MavMessage, MavModeFlag, MavState, MavType};
 use super::payload::{self, CodecError, Received};
 use super::vehicle_state::{self, PeerState, PeerStates, VehicleState};
@@ -240,33 +241,6 @@ struct InFlight {
 /// and is sent again at once, not after its timeout (TCP's fast retransmit): on a lossy
 /// link the window would otherwise stall on every hole for a whole timeout.
 const LATER_ACKS_FOR_LOSS: u8 = 3;
-/// However fast a peer answers, a message is not sent again sooner than this.
-const MIN_RETRANSMIT: Duration = Duration::from_millis(50);
-
-/// A peer's round-trip time, smoothed as TCP does (RFC 6298), from the acknowledgements of
-/// messages sent once.
-#[derive(Debug, Clone, Copy)]
-struct RoundTrip {
-    smoothed: Duration,
-    variation: Duration,
-}
-
-impl RoundTrip {
-    fn first(sample: Duration) -> RoundTrip {
-        RoundTrip { smoothed: sample, variation: sample / 2 }
-    }
-
-    fn update(self, sample: Duration) -> RoundTrip {
-        let error = if sample > self.smoothed { sample - self.smoothed } else { self.smoothed - sample };
-        RoundTrip { smoothed: (self.smoothed * 7 + sample) / 8, variation: (self.variation * 3 + error) / 4 }
-    }
-
-    /// The retransmission timeout it gives, within the link's bounds.
-    fn timeout(self, max: Duration) -> Duration {
-        (self.smoothed + self.variation * 4).clamp(MIN_RETRANSMIT, max.max(MIN_RETRANSMIT))
-    }
-}
-
 #[derive(Debug)]
 struct Peer {
     addr: SocketAddr,

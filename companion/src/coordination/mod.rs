@@ -22,6 +22,7 @@ pub mod dialect;
 pub mod driver;
 pub mod link;
 pub mod payload;
+pub mod round_trip;
 pub mod session;
 pub mod signing_key;
 pub mod vehicle_state;
