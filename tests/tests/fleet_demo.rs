@@ -2,7 +2,7 @@
 //! 3 valves) starts the real SITL and four `companion run` processes, each with
 //! its own agent on the generated mission; they coordinate over loopback UDP and
 //! carry out the plan. Checked from the files the demo writes, against `companion
-//! plan` for the same scenario.
+//! plan` for the same scenario; and again with a UGV failing mid-mission.
 
 use std::path::Path;
 use std::process::Command;
@@ -88,27 +88,35 @@ fn check_bodies(scenario: &Scenario, tracks: &[FlownTrack]) {
     }
 }
 
+/// Runs `companion demo` on the fleet yard with `extra` arguments on its own ports; fails
+/// unless it succeeds (every valve turned, no collision). Returns its folder and what it printed.
+fn run_demo(name: &str, extra: &[&str], base_port: u16, coord_port: u16) -> (std::path::PathBuf, String) {
+    let out = temp_dir(&format!("fleet-demo-{name}"));
+    let demo = Command::new(binary("companion"))
+        .arg("demo")
+        .arg("--scenario")
+        .arg(scenario_path())
+        .args(["--speedup", "10", "--timeout", "240", "--base-port", &base_port.to_string(), "--coord-port", &coord_port.to_string(), "--sitl"])
+        .arg(binary("sitl"))
+        .arg("--out")
+        .arg(&out)
+        .args(extra)
+        .output()
+        .expect("companion demo runs");
+    let printed = String::from_utf8_lossy(&demo.stdout).to_string();
+    assert!(demo.status.success(), "demo failed ({}); its files are in {}:\n{printed}\n{}", demo.status, out.display(), String::from_utf8_lossy(&demo.stderr));
+    (out, printed)
+}
+
 #[test]
 fn two_pairs_turn_three_valves_through_separate_companions() {
     let scenario = Scenario::load(&scenario_path()).unwrap();
-    let out = temp_dir("fleet-demo");
     let plan = Command::new(binary("companion")).arg("plan").arg("--scenario").arg(scenario_path()).args(["--format", "json"]).output().unwrap();
     assert!(plan.status.success(), "{}", String::from_utf8_lossy(&plan.stderr));
     let plan: serde_json::Value = serde_json::from_slice(&plan.stdout).unwrap();
     assert_eq!(plan["proven"], true, "{plan}");
 
-    let demo = Command::new(binary("companion"))
-        .arg("demo")
-        .arg("--scenario")
-        .arg(scenario_path())
-        .args(["--speedup", "10", "--timeout", "240", "--base-port", "32760", "--coord-port", "32600", "--sitl"])
-        .arg(binary("sitl"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .expect("companion demo runs");
-    let printed = String::from_utf8_lossy(&demo.stdout).to_string();
-    assert!(demo.status.success(), "demo failed ({}); its files are in {}:\n{printed}\n{}", demo.status, out.display(), String::from_utf8_lossy(&demo.stderr));
+    let (out, printed) = run_demo("plan", &[], 32760, 32600);
     // Each vehicle's progress was shown as it went.
     for v in &scenario.vehicles {
         assert!(printed.contains(&format!("{}: ", v.name)), "no progress for {}:\n{printed}", v.name);
@@ -179,4 +187,31 @@ fn check_pictures(out: &Path, scenario: &Scenario) {
     }
     let colours: std::collections::BTreeSet<String> = (0..names.len()).map(colour_of).collect();
     assert_eq!(colours.len(), names.len(), "two vehicles drawn alike");
+}
+
+/// ugv2's drive fails at 80 s, while it carries uav2 round the pipeline to `east`: the
+/// four companions replan from where they stand, and uav1 and ugv1, free since `near`,
+/// take `east`. Every valve is still turned, and nothing collides.
+#[test]
+fn a_ugv_failing_mid_mission_leaves_its_valve_to_the_other_pair() {
+    let scenario = Scenario::load(&scenario_path()).unwrap();
+    let (out, printed) = run_demo("fault", &["--fault", "drive:ugv2@80"], 32860, 32620);
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(summary["alternative"]["east"], "east/ride-uav2-ugv2", "the first plan: {summary}");
+    assert_eq!(summary["valve_turned"], true, "{summary}");
+    assert_eq!(summary["collisions"], 0, "{summary}");
+    let detected = summary["faults"]["detected"].as_array().unwrap();
+    assert!(detected.iter().any(|f| f["vehicle"] == "ugv2" && f["fault"]["kind"] == "drive_failed"), "{summary}");
+    assert!(!summary["replans"].as_array().unwrap().is_empty(), "{summary}");
+    // East went to another UGV; the others kept their ways.
+    let east = summary["final_alternative"]["east"].as_str().unwrap();
+    assert!(!east.contains("ugv2"), "after the fault east still needs ugv2: {east}");
+    assert_eq!(summary["final_alternative"]["near"], summary["alternative"]["near"]);
+    assert_eq!(summary["final_alternative"]["field"], summary["alternative"]["field"]);
+    for v in summary["valves"].as_array().unwrap() {
+        assert_eq!(v["turned"], true, "{v}");
+    }
+    assert!(printed.contains("REPLAN"), "{printed}");
+    check_bodies(&scenario, &tracks(&out, &scenario));
+    let _ = std::fs::remove_dir_all(&out);
 }
