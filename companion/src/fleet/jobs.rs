@@ -164,6 +164,9 @@ pub enum FleetError {
     TooManyValves(usize),
     #[error("no plan turns every valve: {0}")]
     Unreachable(String),
+    /// The planners model every vehicle of a kind with one body (the first one's).
+    #[error("{vehicle}'s {what} ({theirs} m) differs from {first}'s ({ours} m): a fleet's vehicles of one kind must share their size, as the planners give them one body")]
+    MixedBodies { vehicle: String, first: String, what: &'static str, theirs: f64, ours: f64 },
 }
 
 /// A fleet on a scenario: its vehicles, its valves, and every job costed so far.
@@ -197,6 +200,7 @@ impl Fleet {
         if scenario.valves.len() > 64 {
             return Err(FleetError::TooManyValves(scenario.valves.len()));
         }
+        same_bodies(&scenario)?;
         let world = World::new(&scenario);
         let (cheapest, least_transfer) = (Mutex::new(HashMap::new()), Mutex::new(HashMap::new()));
         let feasible = Mutex::new(HashMap::new());
@@ -501,6 +505,25 @@ impl Fleet {
         let energy = steps.iter().map(|s| s.energy).sum();
         Some(Job { valve, way, from, geometry, steps, enables, energy, ugv_after_uav: false })
     }
+}
+
+/// Refuses a fleet whose vehicles of one kind differ in size: the world's robots are made
+/// from the first of each kind, so another size would be planned with the wrong body.
+fn same_bodies(scenario: &Scenario) -> Result<(), FleetError> {
+    for kind in [VehicleKind::Multicopter, VehicleKind::Ugv] {
+        let mut of_kind = scenario.vehicles.iter().filter(|v| v.kind == kind);
+        let Some(first) = of_kind.next() else { continue };
+        for v in of_kind {
+            let mut sizes = vec![("radius", v.radius, first.radius)];
+            if kind == VehicleKind::Ugv {
+                sizes.push(("deck height", v.deck_height_m, first.deck_height_m));
+            }
+            if let Some(&(what, theirs, ours)) = sizes.iter().find(|(_, a, b)| (a - b).abs() > 1e-9) {
+                return Err(FleetError::MixedBodies { vehicle: v.name.clone(), first: first.name.clone(), what, theirs, ours });
+            }
+        }
+    }
+    Ok(())
 }
 
 /// A transfer problem's owned parts (see [`Fleet::transfer_problem`]).

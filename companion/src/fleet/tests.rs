@@ -124,3 +124,12 @@ fn a_fleet_without_a_uav_is_refused() {
     let s = Scenario::parse(&text, "t.toml").unwrap();
     assert!(matches!(Fleet::new(&s, &default_plan_options()), Err(FleetError::NoUav)));
 }
+
+#[test]
+fn a_fleet_whose_vehicles_of_one_kind_differ_in_size_is_refused_by_name() {
+    let text = two_valves_two_uavs();
+    assert!(Fleet::new(&scenario(&text, &[]), &default_plan_options()).is_ok());
+    let err = Fleet::new(&scenario(&text, &["uav2.radius=0.6"]), &default_plan_options()).err().expect("refused");
+    assert!(matches!(&err, FleetError::MixedBodies { vehicle, first, what: "radius", .. } if vehicle == "uav2" && first == "uav"), "{err}");
+    assert!(err.to_string().contains("uav2's radius (0.6 m) differs from uav's (0.5 m)"), "{err}");
+}
