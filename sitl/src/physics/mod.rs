@@ -1,8 +1,9 @@
 //! The physics of the yard: every vehicle's body and controllers, stepped at a
 //! fixed 400 Hz in simulated time, with ground and deck contact, the gripper
-//! and the couplings to the scenario's valves, collisions with the scenario's obstacles and the
-//! energy drawn. No I/O, no clock: [`World::step`] is the only way time passes.
+//! and the couplings to the scenario's valves, collisions with the scenario's obstacles and
+//! between vehicles, and the energy drawn. No I/O, no clock: [`World::step`] is the only way time passes.
 
+pub mod contact;
 pub mod coupling;
 pub mod demand;
 pub mod multicopter;
@@ -169,7 +170,8 @@ impl World {
     }
 
     /// One fixed step: UGVs first (decks move), then copters on their supports,
-    /// then carried bodies, gripper and valve timers, energy, collisions.
+    /// then carried bodies, gripper and valve timers, energy, collisions with
+    /// obstacles and between vehicles.
     pub fn step(&mut self) {
         self.now_us += STEP_US;
         let before: Vec<Vector3<f64>> = self.vehicles.iter().map(|v| position(&v.body)).collect();
@@ -190,6 +192,7 @@ impl World {
             self.account_energy(i, before[i]);
         }
         self.check_collisions();
+        self.check_vehicle_contacts();
     }
 
     fn step_copter(&mut self, i: usize) {
@@ -342,13 +345,39 @@ impl World {
             let Ok(robot) = self.bodies.robot(kind) else { continue };
             let Some(name) = self.bodies.collision_at(robot, reference, 0.0).map(str::to_owned) else { continue };
             for j in std::iter::once(i).chain(carried) {
-                self.collisions += 1;
-                self.vehicles[j].crashed = Some(name.clone());
-                if let Body::Ugv(u) = &mut self.vehicles[j].body {
-                    let p = u.pos_m;
-                    u.carried_to(p, Vector3::zeros());
+                self.crash(j, &name);
+            }
+        }
+    }
+
+    /// Vehicle `k` hit `what`: it stops (a UGV where it is) and never crashes twice.
+    fn crash(&mut self, k: usize, what: &str) {
+        if self.vehicles[k].crashed.is_some() {
+            return;
+        }
+        self.collisions += 1;
+        self.vehicles[k].crashed = Some(what.to_owned());
+        if let Body::Ugv(u) = &mut self.vehicles[k].body {
+            let p = u.pos_m;
+            u.carried_to(p, Vector3::zeros());
+        }
+        self.events.push_back(PhysicsEvent::Crashed { vehicle: k, obstacle: what.to_owned() });
+    }
+
+    /// Vehicles whose bodies touch crash, both of them (with what either carries
+    /// or is carried by: they are one body). Each names the other as what it hit.
+    fn check_vehicle_contacts(&mut self) {
+        for (i, j) in contact::touching_pairs(&self.vehicles) {
+            for (hit, by) in [(i, j), (j, i)] {
+                let name = self.vehicles[by].spec.name.clone();
+                let carried = match self.vehicles[hit].gripper.holding() {
+                    Some(GripTarget::Ugv(u)) => Some(u),
+                    _ => None,
+                };
+                let body: Vec<usize> = std::iter::once(hit).chain(carried).chain(self.vehicles[hit].carried_by).collect();
+                for k in body {
+                    self.crash(k, &name);
                 }
-                self.events.push_back(PhysicsEvent::Crashed { vehicle: j, obstacle: name.clone() });
             }
         }
     }
@@ -529,6 +558,73 @@ mod tests {
         }
         // Before any grip a copter reports the first valve.
         assert_eq!(w.valve_of(0).map(|(k, _)| k), Some(0));
+    }
+
+    fn place(w: &mut World, i: usize, p: Vector3<f64>) {
+        match &mut w.vehicles[i].body {
+            Body::Copter(c) => c.pos_m = p,
+            Body::Ugv(u) => u.pos_m = p,
+        }
+    }
+
+    fn crashes(w: &mut World) -> Vec<(usize, String)> {
+        std::iter::from_fn(|| w.poll_event())
+            .filter_map(|e| match e {
+                PhysicsEvent::Crashed { vehicle, obstacle } => Some((vehicle, obstacle)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn vehicles_that_touch_both_crash_and_name_each_other() {
+        let mut w = fleet_world();
+        let index = |w: &World, name: &str| w.scenario.vehicle_index(name).unwrap();
+        let (uav1, uav2, ugv1, ugv2) = (index(&w, "uav1"), index(&w, "uav2"), index(&w, "ugv1"), index(&w, "ugv2"));
+        // Two UAVs hovering 0.6 m apart, centre to centre (their radii are 0.5 m).
+        place(&mut w, uav1, Vector3::new(10.0, 20.0, 3.0));
+        place(&mut w, uav2, Vector3::new(10.6, 20.0, 3.0));
+        w.step();
+        let mut got = crashes(&mut w);
+        got.sort();
+        let mut want = vec![(uav1, "uav2".to_string()), (uav2, "uav1".to_string())];
+        want.sort();
+        assert_eq!(got, want);
+        assert_eq!(w.collisions, 2);
+        // They never crash twice, and the two UGVs, apart, do not crash.
+        w.step();
+        assert!(crashes(&mut w).is_empty());
+        // Two UGVs side by side crash.
+        place(&mut w, ugv1, Vector3::new(24.0, 20.0, 0.0));
+        place(&mut w, ugv2, Vector3::new(24.5, 20.0, 0.0));
+        w.step();
+        assert_eq!(crashes(&mut w).len(), 2);
+        assert_eq!(w.collisions, 4);
+    }
+
+    #[test]
+    fn a_uav_on_a_deck_or_above_it_is_no_contact_and_beside_it_low_is() {
+        let mut w = fleet_world();
+        let index = |w: &World, name: &str| w.scenario.vehicle_index(name).unwrap();
+        let (uav1, ugv1) = (index(&w, "uav1"), index(&w, "ugv1"));
+        let deck = w.vehicles[ugv1].spec.deck_height_m;
+        let at = Vector3::new(40.0, 40.0, 0.0);
+        place(&mut w, ugv1, at);
+        // Standing on the deck, for a second of steps.
+        place(&mut w, uav1, at + Vector3::z() * deck);
+        for _ in 0..400 {
+            w.step();
+        }
+        assert!(w.vehicles[uav1].on_deck.is_some());
+        assert!(crashes(&mut w).is_empty(), "{:?}", w.vehicles[uav1].crashed);
+        // Hovering just over it.
+        place(&mut w, uav1, at + Vector3::z() * (deck + 0.3));
+        w.step();
+        assert!(crashes(&mut w).is_empty());
+        // Low beside it, the propellers in the UGV's side.
+        place(&mut w, uav1, at + Vector3::new(0.6, 0.0, 0.0));
+        w.step();
+        assert_eq!(crashes(&mut w).len(), 2);
     }
 
     #[test]
