@@ -36,9 +36,10 @@ check(abs(gpi.relative_alt - 5000) < 300, "relative_alt %d mm" % gpi.relative_al
 ext = uav.recv("EXTENDED_SYS_STATE", 5.0)
 check(ext.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR, "landed_state %d" % ext.landed_state)
 
-# A position setpoint (NED): 2 m south, 3 m east, 3 m up (clear of the crates).
-uav.goto_ned(start.x - 2.0, start.y + 3.0, -3.0)
-p = uav.wait_position(start.x - 2.0, start.y + 3.0, -3.0, 0.3, sim_timeout(15, speedup))
+# A position setpoint (NED): 2 m north, 1 m west, 3 m up: clear of the crates, and
+# it lands out of the way of the UGV's drive east below (the SITL crashes bodies that touch).
+uav.goto_ned(start.x + 2.0, start.y - 1.0, -3.0)
+p = uav.wait_position(start.x + 2.0, start.y - 1.0, -3.0, 0.3, sim_timeout(15, speedup))
 check(p is not None, "position setpoint not reached")
 
 # Land and auto-disarm (DISARM_DELAY 10 s by default).

@@ -11,13 +11,17 @@ use mission_tests::companion_support::{LossyRelay, connected};
 use mission_tests::sitl::Sitl;
 use nalgebra::Vector3;
 use tokio::sync::watch;
-use world::{PlanOptions, RobotKind, Scenario, World};
+use world::{Obstacle, PlanOptions, RobotKind, Scenario, Shape, World};
 
 /// Every test is bounded in wall time.
 const TEST_BUDGET: Duration = Duration::from_secs(240);
 
 fn plan(kind: RobotKind, from: Vector3<f64>, to: Vector3<f64>) -> Vec<Vector3<f64>> {
-    let world = World::new(&Scenario::builtin());
+    plan_in(&Scenario::builtin(), kind, from, to)
+}
+
+fn plan_in(scenario: &Scenario, kind: RobotKind, from: Vector3<f64>, to: Vector3<f64>) -> Vec<Vector3<f64>> {
+    let world = World::new(scenario);
     let opts = PlanOptions { clearance_m: 0.2, ..PlanOptions::default() };
     world::plan_path(&world, kind, from, to, &opts).expect("a path exists").waypoints
 }
@@ -109,7 +113,13 @@ async fn ugv_drives_a_planned_path() {
         let start = pos(&c.vehicle);
         let goal = Vector3::new(10.0, 20.0, 0.0);
         assert!(straight_line_blocked(RobotKind::Ugv, Vector3::new(start.x, start.y, 0.0), goal));
-        let path = plan(RobotKind::Ugv, Vector3::new(start.x, start.y, 0.0), goal);
+        // The UAV stays parked beside the UGV's start, in its way: a body the SITL
+        // collides with, so the path goes around it.
+        let mut yard = Scenario::builtin();
+        let uav = yard.vehicles.iter().find(|v| v.name == "uav").expect("the uav").clone();
+        let up = Vector3::z() * (2.0 * uav.radius);
+        yard.obstacles.push(Obstacle { name: "parked uav".into(), shape: Shape::Cylinder { from: uav.start, to: uav.start + up, radius: uav.radius }, hidden: false });
+        let path = plan_in(&yard, RobotKind::Ugv, Vector3::new(start.x, start.y, 0.0), goal);
         run(&c.executor, Primitive::DrivePath { path }).await;
         let here = pos(&c.vehicle);
         // It parks on the path's end (the next motion was planned from there).
