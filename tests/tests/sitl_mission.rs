@@ -1,4 +1,4 @@
-//! The mission's couplings and a crash, over the wire, and the run summary.
+//! The mission's couplings and crashes (into a wall, between vehicles), over the wire, and the run summary.
 
 use std::time::Duration;
 
@@ -32,6 +32,22 @@ fn sitl_flying_into_a_wall_crashes() {
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
     assert_eq!(s["collisions"], 1);
     assert_eq!(s["vehicles"]["uav"]["crashed"], true);
+}
+
+#[test]
+fn sitl_driving_into_the_parked_uav_crashes_both() {
+    let dir = scratch_dir("sitl_bump");
+    let summary = dir.join("summary.json");
+    let mut sitl = Sitl::start(16940, 10.0, &["--summary", summary.to_str().unwrap()]);
+    run_python("sitl_bump.py", &sitl, &[], Duration::from_secs(90));
+    sitl.terminate(Duration::from_secs(10)).expect("sitl exits on SIGTERM");
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(s["collisions"], 2, "{s}");
+    assert_eq!(s["vehicles"]["uav"]["crashed"], true);
+    assert_eq!(s["vehicles"]["ugv"]["crashed"], true);
+    // The UGV stopped where it touched: its body's edge at the UAV's (3, 5.5), less than 0.9 m away.
+    let y = s["vehicles"]["ugv"]["position"][1].as_f64().unwrap();
+    assert!(y > 4.0 && y < 4.7, "the UGV stopped at y = {y}: {s}");
 }
 
 #[test]
