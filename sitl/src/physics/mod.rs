@@ -73,6 +73,16 @@ pub struct VehicleSim {
     pub last_valve: Option<usize>,
 }
 
+impl VehicleSim {
+    /// Copter: the UGV (index) it holds in its gripper.
+    fn carried_ugv(&self) -> Option<usize> {
+        match self.gripper.holding() {
+            Some(GripTarget::Ugv(u)) => Some(u),
+            _ => None,
+        }
+    }
+}
+
 /// Snapshot of a body for telemetry (ENU; attitude of the FLU body).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Kinematics {
@@ -196,10 +206,7 @@ impl World {
     }
 
     fn step_copter(&mut self, i: usize) {
-        let carrying = match self.vehicles[i].gripper.holding() {
-            Some(GripTarget::Ugv(u)) => Some(u),
-            _ => None,
-        };
+        let carrying = self.vehicles[i].carried_ugv();
         let payload_kg = carrying.map_or(0.0, |u| self.vehicles[u].spec.mass_kg);
         let (support, deck) = self.support_for(i, carrying);
         let v = &mut self.vehicles[i];
@@ -329,10 +336,7 @@ impl World {
             if v.crashed.is_some() || v.carried_by.is_some() {
                 continue;
             }
-            let carried = match v.gripper.holding() {
-                Some(GripTarget::Ugv(u)) => Some(u),
-                _ => None,
-            };
+            let carried = v.carried_ugv();
             let kind = match (&v.body, carried) {
                 (Body::Copter(_), None) => RobotKind::Uav,
                 (Body::Copter(_), Some(_)) => RobotKind::UavCarryingUgv,
@@ -370,11 +374,8 @@ impl World {
         for (i, j) in contact::touching_pairs(&self.vehicles) {
             for (hit, by) in [(i, j), (j, i)] {
                 let name = self.vehicles[by].spec.name.clone();
-                let carried = match self.vehicles[hit].gripper.holding() {
-                    Some(GripTarget::Ugv(u)) => Some(u),
-                    _ => None,
-                };
-                let body: Vec<usize> = std::iter::once(hit).chain(carried).chain(self.vehicles[hit].carried_by).collect();
+                let v = &self.vehicles[hit];
+                let body: Vec<usize> = std::iter::once(hit).chain(v.carried_ugv()).chain(v.carried_by).collect();
                 for k in body {
                     self.crash(k, &name);
                 }
