@@ -4,15 +4,21 @@ use std::time::Duration;
 
 use mission_tests::sitl::{Sitl, run_python, scratch_dir};
 
+/// Runs `tests/python/<name>.py` against a fresh SITL on `port` and returns how the SITL
+/// exited and the run summary it wrote.
+fn run_with_summary(name: &str, port: u16, speedup: f64, timeout: Duration) -> (std::process::ExitStatus, serde_json::Value) {
+    let summary = scratch_dir(name).join("summary.json");
+    let mut sitl = Sitl::start(port, speedup, &["--summary", summary.to_str().unwrap()]);
+    run_python(&format!("{name}.py"), &sitl, &[], timeout);
+    let status = sitl.terminate(Duration::from_secs(10)).expect("sitl exits on SIGTERM");
+    let s = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    (status, s)
+}
+
 #[test]
 fn sitl_land_ride_perch_lift_release_grip_turn() {
-    let dir = scratch_dir("sitl_couplings");
-    let summary = dir.join("summary.json");
-    let mut sitl = Sitl::start(16880, 5.0, &["--summary", summary.to_str().unwrap()]);
-    run_python("sitl_couplings.py", &sitl, &[], Duration::from_secs(180));
-    let status = sitl.terminate(Duration::from_secs(10)).expect("sitl exits on SIGTERM");
+    let (status, s) = run_with_summary("sitl_couplings", 16880, 5.0, Duration::from_secs(180));
     assert!(status.success(), "{status:?}");
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
     assert_eq!(s["valve_turned"], true);
     assert_eq!(s["valve_deg"], 90.0);
     assert_eq!(s["collisions"], 0);
@@ -24,24 +30,14 @@ fn sitl_land_ride_perch_lift_release_grip_turn() {
 
 #[test]
 fn sitl_flying_into_a_wall_crashes() {
-    let dir = scratch_dir("sitl_crash");
-    let summary = dir.join("summary.json");
-    let mut sitl = Sitl::start(16920, 10.0, &["--summary", summary.to_str().unwrap()]);
-    run_python("sitl_crash.py", &sitl, &[], Duration::from_secs(90));
-    sitl.terminate(Duration::from_secs(10)).expect("sitl exits on SIGTERM");
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let (_, s) = run_with_summary("sitl_crash", 16920, 10.0, Duration::from_secs(90));
     assert_eq!(s["collisions"], 1);
     assert_eq!(s["vehicles"]["uav"]["crashed"], true);
 }
 
 #[test]
 fn sitl_driving_into_the_parked_uav_crashes_both() {
-    let dir = scratch_dir("sitl_bump");
-    let summary = dir.join("summary.json");
-    let mut sitl = Sitl::start(16940, 10.0, &["--summary", summary.to_str().unwrap()]);
-    run_python("sitl_bump.py", &sitl, &[], Duration::from_secs(90));
-    sitl.terminate(Duration::from_secs(10)).expect("sitl exits on SIGTERM");
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let (_, s) = run_with_summary("sitl_bump", 16940, 10.0, Duration::from_secs(90));
     assert_eq!(s["collisions"], 2, "{s}");
     assert_eq!(s["vehicles"]["uav"]["crashed"], true);
     assert_eq!(s["vehicles"]["ugv"]["crashed"], true);
